@@ -1,0 +1,221 @@
+"""The Anny body backend (default): PyPI ``anny`` (Apache-2.0 code, CC0 MakeHuman assets).
+
+Rig choice: ``anny-notoes`` (76 bones). The full ``anny`` rig adds 28 toe bones (14 per foot),
+27 % of the pose vector, that neither grasping nor the corpus' planted feet use; SMPL-X, the
+paper's model, has one toe joint per foot, so neither rig maps one to one anyway. Dropping them
+keeps the networks' pose vectors smaller; the toe vertices follow the foot bone. Topology
+``anny``: 13,718 vertices, 27,420 triangles, watertight.
+
+We use anny for what it owns (the phenotype blend shapes, bone heads and skinning weights) and
+pose with the project's own FK and sparse LBS (``skinning.py``): this equals anny's
+``local-ref`` parameterisation (tested), lets training skin only a vertex subset (DESIGN §10),
+and never imports NVIDIA warp, which prints on start-up.
+
+Shape: the 6 phenotype values ``(gender, age, muscle, weight, height, proportions)`` in [0, 1]
+(:data:`PHENOTYPES`); gender 0 is male, 1 female; age 2/3 is anny's "young" adult anchor and
+1 its "old" anchor.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import threading
+from pathlib import Path
+
+import numpy as np
+import roma
+import torch
+
+from goalgrasp._checks import check_shape
+from goalgrasp.body.base import BodyModel, RestState
+from goalgrasp.body.regions import VertexRegions, cache_dir, load_or_compute_regions
+
+__all__ = ["AnnyBody", "PHENOTYPES", "ANNY_RIG", "anny_cache_dir", "load_anny_model"]
+
+logger = logging.getLogger(__name__)
+
+ANNY_RIG = "anny-notoes"
+PHENOTYPES = ("gender", "age", "muscle", "weight", "height", "proportions")
+#: An average adult (about 1.72 m): gender between male and female, "young" adult age.
+DEFAULT_PHENOTYPE = (0.5, 0.72, 0.5, 0.5, 0.5, 0.5)
+
+_R = ".R"
+ANNY_PART_JOINTS: dict[str, list[str]] = {
+    "right_hand": ["wrist.R"] + [f"metacarpal{i}.R" for i in range(1, 5)]
+    + [f"finger{f}-{s}.R" for f in range(1, 6) for s in range(1, 4)],
+    "left_hand": ["wrist.L"] + [f"metacarpal{i}.L" for i in range(1, 5)]
+    + [f"finger{f}-{s}.L" for f in range(1, 6) for s in range(1, 4)],
+    "right_foot": ["foot.R"],
+    "left_foot": ["foot.L"],
+    "head": ["head", "eye.L", "eye.R"],
+    "right_forearm": ["lowerarm01.R", "lowerarm02.R"],
+    "left_forearm": ["lowerarm01.L", "lowerarm02.L"],
+    "right_thumb": [f"finger1-{s}.R" for s in range(1, 4)],
+    "right_index": [f"finger2-{s}.R" for s in range(1, 4)],
+    "right_middle": [f"finger3-{s}.R" for s in range(1, 4)],
+    "right_ring": [f"finger4-{s}.R" for s in range(1, 4)],
+    "right_pinky": [f"finger5-{s}.R" for s in range(1, 4)],
+}
+
+#: (upper arm, forearm, hand) joints per side, used for the relaxed standing pose.
+ANNY_ARM_CHAINS = {
+    "right": ("upperarm01.R", "lowerarm01.R", "wrist.R"),
+    "left": ("upperarm01.L", "lowerarm01.L", "wrist.L"),
+}
+
+_load_lock = threading.Lock()
+_loaded: dict[str, object] = {}
+
+
+def anny_cache_dir() -> Path:
+    """Where anny keeps its built model data: ``$ANNY_CACHE_DIR`` or ``~/.cache/anny``."""
+    return Path(os.environ.get("ANNY_CACHE_DIR", Path.home() / ".cache" / "anny"))
+
+
+def load_anny_model(rig: str = ANNY_RIG):
+    """The ``anny.Anny`` model (float64, CPU), built once per process.
+
+    The first call on a machine builds anny's cache (about 60 s, 790 MB under
+    :func:`anny_cache_dir`); a warning says so while it runs.
+    """
+    with _load_lock:
+        if rig in _loaded:
+            return _loaded[rig]
+        import anny
+        import anny.paths
+
+        cache = anny_cache_dir()
+        anny.paths.set_anny_cache_path(cache)
+        marker = cache_dir() / f"anny-{anny.__version__}-{rig}.ready"
+        if not marker.exists():
+            logger.warning(
+                "Building the Anny body-model cache in %s (first run only: about 60 s and "
+                "790 MB on disk; set ANNY_CACHE_DIR to put it elsewhere)...", cache
+            )
+        # skinning_method="lbs" keeps anny from importing warp (we skin ourselves anyway).
+        model = anny.Anny(rig=rig, topology="anny", skinning_method="lbs")
+        marker.parent.mkdir(parents=True, exist_ok=True)
+        marker.touch()
+        _loaded[rig] = model
+        return model
+
+
+class AnnyBody(BodyModel):
+    """Anny behind the :class:`~goalgrasp.body.base.BodyModel` interface.
+
+    Args:
+        dtype: float32 (default) or float64.
+        rig: anny rig name; the project's networks are built for :data:`ANNY_RIG`.
+    """
+
+    name = "anny"
+    part_joints = ANNY_PART_JOINTS
+    arm_chains = ANNY_ARM_CHAINS
+
+    def __init__(self, dtype: torch.dtype = torch.float32, rig: str = ANNY_RIG) -> None:
+        super().__init__()
+        model = load_anny_model(rig)
+        self.rig = rig
+        self.joint_names = list(model.bone_labels)
+        self.parents = [int(p) for p in model.bone_parents]
+        self.parents[0] = -1
+        self._init_kinematics()
+        # anny's phenotype -> blend-shape coefficient mapping; kept out of the module tree
+        # so that .to() never converts the shared float64 model.
+        self._coefficients_model = (model,)
+        f64 = torch.float64
+        self.register_buffer("template_vertices", model.template_vertices.to(f64).clone(),
+                             persistent=False)
+        self.register_buffer("blendshapes", model.blendshapes.to(f64).clone(), persistent=False)
+        self.register_buffer("template_joints", model.template_bone_heads.to(f64).clone(),
+                             persistent=False)
+        self.register_buffer("joint_blendshapes", model.bone_heads_blendshapes.to(f64).clone(),
+                             persistent=False)
+        weights = model.vertex_bone_weights.to(f64)
+        self.register_buffer("skin_weights", weights / weights.sum(1, keepdim=True),
+                             persistent=False)
+        self.register_buffer("skin_indices", model.vertex_bone_indices.long().clone(),
+                             persistent=False)
+        reference = model.reference_bone_orientations
+        if reference is None or not torch.allclose(reference[0], torch.eye(3, dtype=reference.dtype)):
+            raise ValueError(
+                f"anny {rig!r} has no identity root reference orientation; goalgrasp needs "
+                "anny==0.6.2 (pip install anny==0.6.2)."
+            )
+        self.register_buffer("reference_orientations", reference.to(f64).clone(),
+                             persistent=False)
+        self.register_buffer("orientation_template",
+                             model.bone_template_orientation_matrices.to(f64).clone(),
+                             persistent=False)
+        self.register_buffer("orientation_blendshapes",
+                             model.bone_orientation_blendshapes.to(f64).clone(), persistent=False)
+        faces = model.faces.long()
+        if faces.shape[1] != 3:
+            faces = model.get_triangular_faces()
+        self.register_buffer("faces", faces.clone(), persistent=False)
+        self.to(dtype)
+        self.regions: VertexRegions = self._compute_regions()
+
+    @property
+    def shape_dim(self) -> int:
+        return len(PHENOTYPES)
+
+    def default_shape(self, batch_size: int = 1) -> torch.Tensor:
+        shape = torch.tensor(DEFAULT_PHENOTYPE, dtype=self.dtype, device=self.device)
+        return shape.expand(batch_size, -1).clone()
+
+    def blendshape_coefficients(self, shape: torch.Tensor) -> torch.Tensor:
+        """(B, K) anny's blend-shape coefficients for phenotypes ``shape`` (B, 6) in [0, 1]."""
+        check_shape("shape", shape, ("B", self.shape_dim))
+        if bool(((shape < 0) | (shape > 1)).any()):
+            raise ValueError(
+                f"Anny phenotypes {PHENOTYPES} must lie in [0, 1]; got min "
+                f"{float(shape.min()):.3f}, max {float(shape.max()):.3f}."
+            )
+        (model,) = self._coefficients_model
+        empty = shape.new_zeros(shape.shape[0], 0)
+        # anny's own mapping (interpolation anchors + compact basis projection), run in float64.
+        coeffs = model._get_phenotype_blendshape_coefficients(
+            shape.to(device=model.device, dtype=model.dtype), empty.to(model.dtype),
+            empty.to(model.dtype),
+        )
+        return coeffs.to(device=shape.device, dtype=shape.dtype)
+
+    def rest(self, shape: torch.Tensor, vertex_ids: torch.Tensor | None = None) -> RestState:
+        """Rest vertices (only ``vertex_ids`` if given) and joints of phenotypes ``shape``."""
+        coeffs = self.blendshape_coefficients(shape)
+        template, shapes = self.template_vertices, self.blendshapes
+        if vertex_ids is not None:
+            template, shapes = template[vertex_ids], shapes[:, vertex_ids]
+        vertices = template + torch.einsum("bk,kvi->bvi", coeffs, shapes)
+        joints = self.template_joints + torch.einsum("bk,kji->bji", coeffs,
+                                                     self.joint_blendshapes)
+        # Rest bone orientations (anny's "cached" procrustes), then rest -> reference rotations.
+        cross = self.orientation_template + torch.einsum("bk,kjmn->bjmn", coeffs,
+                                                         self.orientation_blendshapes)
+        rest_orient = roma.special_procrustes(cross)
+        orientations = self.reference_orientations @ rest_orient.transpose(-1, -2)
+        return RestState(vertices=vertices, joints=joints, vertex_ids=vertex_ids,
+                         orientations=orientations)
+
+    def _compute_regions(self) -> VertexRegions:
+        with torch.no_grad():
+            rest = self.rest(self.default_shape())
+        return load_or_compute_regions(
+            f"anny-{self.rig}",
+            rest.vertices[0].double().cpu().numpy(),
+            self.faces.cpu().numpy(),
+            self.skin_weights.double().cpu().numpy(),
+            self.skin_indices.cpu().numpy(),
+            self.joint_names,
+            self.part_joints,
+        )
+
+    def heights(self, shape: torch.Tensor) -> torch.Tensor:
+        """(B,) standing heights in meters (top of head to soles, rest pose) for ``shape``."""
+        z = self.rest(shape).vertices[..., 2]
+        return z.max(1).values - z.min(1).values
+
+    def numpy_faces(self) -> np.ndarray:
+        return self.faces.cpu().numpy()
