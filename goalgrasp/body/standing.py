@@ -27,7 +27,17 @@ ELBOW_FLEX = math.radians(14.0)
 
 
 def heading_rotation(heading: torch.Tensor) -> torch.Tensor:
-    """(B, 3, 3) root rotation that turns a rest-pose body to face ``heading`` (B,) radians."""
+    """Root rotation about +z that makes a rest-pose body (facing -y) face ``heading``.
+
+    ``Rz(heading + pi/2)``; ``features.heading_angle`` inverts it (modulo 2 pi).
+
+    Args:
+        heading: (...) angles in radians (0 = facing +x, counter-clockwise).
+    Returns:
+        (..., 3, 3) rotation matrices.
+    """
+    if not isinstance(heading, torch.Tensor):
+        raise TypeError(f"heading must be a torch.Tensor, got {type(heading).__name__}.")
     angle = heading + math.pi / 2
     rotvec = torch.stack([torch.zeros_like(angle), torch.zeros_like(angle), angle], dim=-1)
     return roma.rotvec_to_rotmat(rotvec)

@@ -1,0 +1,41 @@
+"""Evaluation: the shared metric definitions (DESIGN §9) used by tests, benchmarks and reports."""
+
+from goalgrasp.evaluate.metrics import (
+    GroundContact,
+    HandPenetration,
+    SurfaceLike,
+    contact_mask,
+    diversity,
+    finger_contacts,
+    foot_sliding,
+    foot_sliding_flags,
+    grasp_holds,
+    ground_contact,
+    hand_penetration,
+    head_orientation_error,
+    max_vertex_speed,
+    resample_to_30fps,
+    rotation_error,
+    translation_error,
+    v2v_error,
+)
+
+__all__ = [
+    "SurfaceLike",
+    "GroundContact",
+    "HandPenetration",
+    "resample_to_30fps",
+    "foot_sliding_flags",
+    "foot_sliding",
+    "ground_contact",
+    "hand_penetration",
+    "contact_mask",
+    "finger_contacts",
+    "grasp_holds",
+    "head_orientation_error",
+    "max_vertex_speed",
+    "v2v_error",
+    "rotation_error",
+    "translation_error",
+    "diversity",
+]
