@@ -138,7 +138,8 @@ class AnnyBody(BodyModel):
         self.register_buffer("skin_indices", model.vertex_bone_indices.long().clone(),
                              persistent=False)
         reference = model.reference_bone_orientations
-        if reference is None or not torch.allclose(reference[0], torch.eye(3, dtype=reference.dtype)):
+        eye = torch.eye(3, dtype=torch.float64)
+        if reference is None or not torch.allclose(reference[0].to(torch.float64), eye):
             raise ValueError(
                 f"anny {rig!r} has no identity root reference orientation; goalgrasp needs "
                 "anny==0.6.2 (pip install anny==0.6.2)."

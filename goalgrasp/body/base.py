@@ -86,8 +86,15 @@ class BodyModel(torch.nn.Module):
     skin_indices: torch.Tensor
 
     def _init_kinematics(self) -> None:
-        self._levels = kinematic_levels(self.parents)
+        levels = kinematic_levels(self.parents)
+        self._level_names = [f"_fk_level_{i}" for i in range(len(levels))]
+        for name, level in zip(self._level_names, levels, strict=True):
+            self.register_buffer(name, level, persistent=False)  # moves with .to(device)
         self.register_buffer("parents_tensor", torch.tensor(self.parents), persistent=False)
+
+    @property
+    def _levels(self) -> list[torch.Tensor]:
+        return [getattr(self, name) for name in self._level_names]
 
     # --- sizes ------------------------------------------------------------------------------
     @property
@@ -148,6 +155,11 @@ class BodyModel(torch.nn.Module):
         """
         batch = rotations.shape[0]
         check_shape("rotations", rotations, ("B", self.num_joints, 3, 3))
+        if rotations.dtype != rest.joints.dtype or translation.dtype != rest.joints.dtype:
+            raise TypeError(
+                f"rotations ({rotations.dtype}) and translation ({translation.dtype}) must have "
+                f"the body model's dtype ({rest.joints.dtype}); convert them or the model."
+            )
         check_shape("translation", translation, (batch, 3))
         if rest.joints.shape[0] not in (1, batch):
             raise ValueError(

@@ -108,7 +108,7 @@ class VertexRegions:
 
     @classmethod
     def from_dict(cls, data: dict[str, list[int]]) -> VertexRegions:
-        fingers = {f: torch.tensor(data[f"right_fingers.{f}"]) for f in FINGERS}
+        fingers = {f: torch.tensor(data[f"right_fingers.{f}"], dtype=torch.long) for f in FINGERS}
         kwargs = {
             f.name: torch.tensor(data[f.name], dtype=torch.long)
             for f in fields(cls)

@@ -1,0 +1,195 @@
+"""The ``goalgrasp`` command.
+
+    goalgrasp setup                       build the body-model cache (first run, about a minute)
+    goalgrasp info                        versions, backends, caches, weights found
+    goalgrasp pose --object mug --out DIR the default body standing before a placed object
+
+Errors are one line on stderr and exit code 2; nothing half-written is left in the output folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import os
+import shutil
+import sys
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+__all__ = ["main"]
+
+logger = logging.getLogger("goalgrasp")
+
+
+def _configure_logging(quiet: bool, verbose: bool) -> None:
+    level = logging.ERROR if quiet else logging.INFO if verbose else logging.WARNING
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("goalgrasp: %(message)s"))
+    logger.handlers[:] = [handler]
+    logger.setLevel(level)
+    logger.propagate = False
+
+
+def _add_common(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--quiet", action="store_true", help="print errors only")
+    parser.add_argument("--verbose", action="store_true", help="print progress details")
+
+
+def _add_placement(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--object", default="mug",
+                        help="a mesh file trimesh reads, or a built-in name (default: mug)")
+    parser.add_argument("--object-units", default="auto", choices=["auto", "m", "cm", "mm"],
+                        help="units of the mesh file (auto: metres, or an error naming mm/cm)")
+    parser.add_argument("--object-position", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                        default=None, help="world position of the object's bottom centre, m "
+                        "(default: 0.6 0 0.8, a table-height spot)")
+    parser.add_argument("--object-yaw", type=float, default=0.0, metavar="DEG",
+                        help="object rotation about +z, degrees")
+    parser.add_argument("--start-position", type=float, nargs=2, metavar=("X", "Y"),
+                        default=None, help="where the body stands, m (default: 1 m from the "
+                        "object, facing it)")
+    parser.add_argument("--start-yaw", type=float, default=None, metavar="DEG",
+                        help="body heading, degrees, 0 = facing +x, counter-clockwise "
+                        "(default: facing the object)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="goalgrasp",
+        description="Whole-body grasping motion synthesis (GOAL) on free body models.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("setup", help="build the body-model cache (first run: about a minute)")
+    _add_common(p)
+
+    p = sub.add_parser("info", help="versions, body backends, caches and weights found")
+    _add_common(p)
+
+    p = sub.add_parser("pose", help="write the default body standing before a placed object")
+    _add_placement(p)
+    p.add_argument("--out", required=True, type=Path, help="output folder")
+    _add_common(p)
+    return parser
+
+
+def _cmd_setup(args: argparse.Namespace) -> None:
+    from goalgrasp.body.anny_body import AnnyBody, anny_cache_dir
+
+    body = AnnyBody()
+    logger.info("Anny ready: %d vertices, %d joints, cache in %s", body.num_vertices,
+                body.num_joints, anny_cache_dir())
+    sys.stdout.write(f"body model cache ready in {anny_cache_dir()}\n")
+
+
+def _cmd_info(args: argparse.Namespace) -> None:
+    import importlib.metadata as md
+
+    import goalgrasp
+    from goalgrasp.body.anny_body import anny_cache_dir
+    from goalgrasp.body.regions import cache_dir
+
+    lines = [f"goalgrasp {goalgrasp.__version__}"]
+    for pkg in ("torch", "anny", "roma", "trimesh", "numpy"):
+        try:
+            lines.append(f"  {pkg} {md.version(pkg)}")
+        except md.PackageNotFoundError:
+            lines.append(f"  {pkg} not installed")
+    lines.append("body backends: anny (default, bundled), smplx (needs your model file)")
+    lines.append(f"anny cache: {anny_cache_dir()}")
+    lines.append(f"goalgrasp cache: {cache_dir()}")
+    weights = sorted(p.name for p in (Path(goalgrasp.__file__).parent / "weights").glob("*.pt"))
+    lines.append("weights: " + (", ".join(weights) if weights else "none shipped yet"))
+    sys.stdout.write("\n".join(lines) + "\n")
+
+
+def _default_start(obj_position: Sequence[float]) -> tuple[float, float]:
+    """1 m from the object along -x of its position (so, by default, facing +x)."""
+    return obj_position[0] - 1.0, obj_position[1]
+
+
+def _cmd_pose(args: argparse.Namespace) -> None:
+    import numpy as np
+    import torch
+    import trimesh
+
+    from goalgrasp.body import create_body, standing_pose
+    from goalgrasp.objects import builtin_object, is_builtin, load_object, place_object
+
+    obj = (builtin_object(args.object) if is_builtin(args.object)
+           else load_object(args.object, units=args.object_units))
+    obj_position = args.object_position or (0.6, 0.0, 0.8)
+    placed = place_object(obj, np.asarray(obj_position, dtype=np.float64),
+                          math.radians(args.object_yaw))
+    start = args.start_position or _default_start(obj_position)
+    if args.start_yaw is None:
+        yaw = math.atan2(obj_position[1] - start[1], obj_position[0] - start[0])
+    else:
+        yaw = math.radians(args.start_yaw)
+
+    body = create_body("anny")
+    shape = body.default_shape()
+    rotations, translation = standing_pose(
+        body, shape, torch.tensor([start], dtype=torch.float32),
+        torch.tensor([yaw], dtype=torch.float32))
+    with torch.no_grad():
+        vertices = body(rotations, translation, shape).vertices[0].numpy()
+    body_mesh = trimesh.Trimesh(vertices, body.faces.numpy(), process=False)
+    object_mesh = trimesh.Trimesh(placed.vertices, placed.faces, process=False)
+
+    with _staging(args.out) as stage:
+        body_mesh.export(stage / "body.ply")
+        object_mesh.export(stage / "object.ply")
+        scene = trimesh.Scene()
+        scene.add_geometry(body_mesh, geom_name="body")
+        scene.add_geometry(object_mesh, geom_name="object")
+        scene.export(stage / "scene.glb")
+        np.savez(stage / "pose.npz", rotations=rotations[0].numpy(),
+                 translation=translation[0].numpy(), shape=shape[0].numpy(),
+                 body_model=np.array(body.name), object_pose=placed.pose)
+    sys.stdout.write(f"wrote {args.out}/scene.glb, body.ply, object.ply, pose.npz\n")
+
+
+class _staging:
+    """Write into a temporary folder beside ``out`` and move the files in only on success."""
+
+    def __init__(self, out: Path) -> None:
+        self.out = Path(out)
+
+    def __enter__(self) -> Path:
+        try:
+            self.out.mkdir(parents=True, exist_ok=True)
+            self.tmp = Path(tempfile.mkdtemp(prefix=".goalgrasp-", dir=self.out))
+        except OSError as exc:
+            raise OSError(f"cannot write to output folder {self.out}: {exc.strerror}; "
+                          "choose another --out") from None
+        return self.tmp
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        try:
+            if exc_type is None:
+                for item in self.tmp.iterdir():
+                    os.replace(item, self.out / item.name)
+        finally:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+COMMANDS = {"setup": _cmd_setup, "info": _cmd_info, "pose": _cmd_pose}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    _configure_logging(args.quiet, args.verbose)
+    try:
+        COMMANDS[args.command](args)
+    except (ValueError, FileNotFoundError, OSError) as exc:
+        sys.stderr.write(f"goalgrasp: error: {exc}\n")
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
