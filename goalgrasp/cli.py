@@ -106,6 +106,18 @@ def _cmd_info(args: argparse.Namespace) -> None:
     sys.stdout.write("\n".join(lines) + "\n")
 
 
+def _load_cli_object(spec: str, units: str):
+    """A built-in name or a mesh path; an unknown name lists the built-ins."""
+    from goalgrasp.objects import BUILTIN_OBJECTS, builtin_object, is_builtin, load_object
+
+    if is_builtin(spec):
+        return builtin_object(spec)
+    if not Path(spec).exists():
+        raise ValueError(f"unknown object {spec!r}: not a mesh file and not a built-in; "
+                         f"built-ins: {', '.join(BUILTIN_OBJECTS)}")
+    return load_object(spec, units=units)
+
+
 def _default_start(obj_position: Sequence[float]) -> tuple[float, float]:
     """1 m from the object along -x of its position (so, by default, facing +x)."""
     return obj_position[0] - 1.0, obj_position[1]
@@ -117,10 +129,9 @@ def _cmd_pose(args: argparse.Namespace) -> None:
     import trimesh
 
     from goalgrasp.body import create_body, standing_pose
-    from goalgrasp.objects import builtin_object, is_builtin, load_object, place_object
+    from goalgrasp.objects import place_object
 
-    obj = (builtin_object(args.object) if is_builtin(args.object)
-           else load_object(args.object, units=args.object_units))
+    obj = _load_cli_object(args.object, args.object_units)
     obj_position = args.object_position or (0.6, 0.0, 0.8)
     placed = place_object(obj, np.asarray(obj_position, dtype=np.float64),
                           math.radians(args.object_yaw))

@@ -1,0 +1,32 @@
+"""Objects: mesh loading and checks, built-in procedural objects, surface queries, the BPS.
+
+Conventions (DESIGN §2): meters, +z up; an :class:`ObjectMesh` is in its canonical frame with
+its bottom centre at the origin, a :class:`PlacedObject` is in the world frame.
+"""
+
+from goalgrasp.objects.bps import BPSBasis
+from goalgrasp.objects.builtins import BUILTIN_OBJECTS, builtin_object, is_builtin
+from goalgrasp.objects.mesh import (
+    ObjectMesh,
+    PlacedObject,
+    load_object,
+    make_object,
+    place_object,
+    sample_surface,
+)
+from goalgrasp.objects.surface import ObjectSurface, SurfaceQuery
+
+__all__ = [
+    "BPSBasis",
+    "BUILTIN_OBJECTS",
+    "ObjectMesh",
+    "ObjectSurface",
+    "PlacedObject",
+    "SurfaceQuery",
+    "builtin_object",
+    "is_builtin",
+    "load_object",
+    "make_object",
+    "place_object",
+    "sample_surface",
+]

@@ -1,0 +1,65 @@
+"""The goalgrasp command as a user runs it: outputs, placement, errors, nothing half-written."""
+
+import math
+
+import numpy as np
+import pytest
+import trimesh
+
+from goalgrasp.cli import main
+
+
+def test_pose_writes_a_body_facing_the_object(anny_body, tmp_path, capsys):
+    out = tmp_path / "out"
+    rc = main(["pose", "--object", "bottle", "--object-position", "1.0", "0.5", "0.75",
+               "--object-yaw", "30", "--start-position", "0", "0.5", "--out", str(out)])
+    assert rc == 0
+    assert sorted(p.name for p in out.iterdir()) == ["body.ply", "object.ply", "pose.npz",
+                                                     "scene.glb"]
+    body = trimesh.load(out / "body.ply", process=False)
+    obj = trimesh.load(out / "object.ply", process=False)
+    assert abs(body.vertices[:, 2].min()) < 1e-4                 # soles on the ground
+    assert abs(obj.vertices[:, 2].min() - 0.75) < 1e-4           # object bottom at z = 0.75
+    assert np.allclose(obj.vertices[:, :2].mean(0), [1.0, 0.5], atol=0.03)
+    pose = np.load(out / "pose.npz")
+    assert np.allclose(pose["translation"][:2], [0.0, 0.5], atol=1e-5)
+    assert str(pose["body_model"]) == "anny"
+    # Facing +x (towards the object): the head's front is on the +x side of its back.
+    back, front = body.vertices[anny_body.regions.head_pair.numpy()]
+    assert math.degrees(math.atan2(front[1] - back[1], front[0] - back[0])) == pytest.approx(
+        0.0, abs=5.0)
+    scene = trimesh.load(out / "scene.glb")
+    assert len(scene.geometry) == 2
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_unknown_object_lists_the_builtins(tmp_path, capsys):
+    rc = main(["pose", "--object", "teapot", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err.count("\n") == 1 and "unknown object 'teapot'" in err and "mug" in err
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+
+
+def test_millimetre_mesh_is_named_and_nothing_is_written(tmp_path, capsys):
+    mesh = trimesh.creation.cylinder(radius=40.0, height=120.0)   # a can in millimetres
+    path = tmp_path / "can.stl"
+    mesh.export(path)
+    out = tmp_path / "o"
+    assert main(["pose", "--object", str(path), "--out", str(out)]) == 2
+    assert "millimetres" in capsys.readouterr().err
+    assert not out.exists() or not any(out.iterdir())
+    assert main(["pose", "--object", str(path), "--object-units", "mm", "--out", str(out)]) == 0
+
+
+def test_unwritable_output_folder(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    assert main(["pose", "--object", "mug", "--out", str(blocker / "sub")]) == 2
+    assert "cannot write to output folder" in capsys.readouterr().err
+
+
+def test_info_lists_backends(capsys):
+    assert main(["info"]) == 0
+    out = capsys.readouterr().out
+    assert "anny" in out and "smplx" in out and "torch" in out
