@@ -40,11 +40,11 @@ def bench_body(body, repeats: int) -> list[str]:
         trans = torch.randn(batch, 3, generator=g)
         shape = body.default_shape(1)  # one shape, as in a motion or a grasp batch
         for label, ids in (("all vertices", None), ("400-vertex sample", body.regions.body_sample)):
-            def forward():
+            def forward(rot=rot, trans=trans, shape=shape, ids=ids):
                 with torch.no_grad():
                     body(rot, trans, shape, vertex_ids=ids)
 
-            def forward_backward():
+            def forward_backward(rot=rot, trans=trans, shape=shape, ids=ids):
                 r = rot.clone().requires_grad_(True)
                 body(r, trans, shape, vertex_ids=ids).vertices.square().sum().backward()
 
@@ -63,16 +63,17 @@ def bench_surface(repeats: int) -> list[str]:
     for n in (99, 1000, 10000):
         points = centre + 0.06 * torch.randn(n, 3, generator=g)
 
-        def query():
+        def query(points=points):
             with torch.no_grad():
                 surface.signed_distance(points)
 
-        def query_backward():
+        def query_backward(points=points):
             p = points.clone().requires_grad_(True)
             surface.signed_distance(p).sum().backward()
 
-        rows.append(f"mug signed distance  {n:5d} points   forward {_median_ms(query, repeats):7.1f}"
-                    f" ms   forward+backward {_median_ms(query_backward, repeats):7.1f} ms")
+        rows.append(f"mug signed distance  {n:5d} points   forward "
+                    f"{_median_ms(query, repeats):7.1f} ms   forward+backward "
+                    f"{_median_ms(query_backward, repeats):7.1f} ms")
     return rows
 
 

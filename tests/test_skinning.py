@@ -16,7 +16,8 @@ from tests.conftest import assert_close
 PARENTS = [-1, 0, 1, 2, 1, 4, 0, 6]
 
 
-def _random_case(batch=2, joints=len(PARENTS), verts=30, k=3, seed=0):
+def _random_case(batch=2, verts=30, k=3, seed=0):
+    joints = len(PARENTS)
     g = torch.Generator().manual_seed(seed)
     rot = roma.rotvec_to_rotmat(torch.randn(batch, joints, 3, generator=g, dtype=torch.float64))
     trans = torch.randn(batch, 3, generator=g, dtype=torch.float64)

@@ -29,7 +29,7 @@ import torch
 
 from goalgrasp._checks import check_shape
 from goalgrasp.body.base import BodyModel, RestState
-from goalgrasp.body.regions import VertexRegions, cache_dir, load_or_compute_regions
+from goalgrasp.body.regions import VertexRegions, load_or_compute_regions
 
 __all__ = ["AnnyBody", "PHENOTYPES", "ANNY_RIG", "anny_cache_dir", "load_anny_model"]
 
@@ -87,7 +87,8 @@ def load_anny_model(rig: str = ANNY_RIG):
 
         cache = anny_cache_dir()
         anny.paths.set_anny_cache_path(cache)
-        marker = cache_dir() / f"anny-{anny.__version__}-{rig}.ready"
+        # The marker lives beside anny's cache, so a new cache folder shows the message again.
+        marker = cache / f"goalgrasp-anny-{anny.__version__}-{rig}.ready"
         if not marker.exists():
             logger.warning(
                 "Building the Anny body-model cache in %s (first run only: about 60 s and "
