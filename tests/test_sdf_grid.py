@@ -29,3 +29,18 @@ def test_grid_is_differentiable():
     p = torch.tensor([[0.05, 0.0, 0.035]], requires_grad=True)          # right of the ball
     grid(p).sum().backward()
     assert p.grad[0, 0] > 0.5                                          # gradient ~ outward normal
+
+
+def test_placed_grid_equals_a_world_frame_grid():
+    from goalgrasp.objects.sdf_grid import PlacedSDF
+
+    obj = builtin_object("mug")
+    placed = place_object(obj, (0.3, -0.2, 0.75), 1.1)
+    world = ObjectSurface.from_object(placed)
+    placed_sdf = PlacedSDF(SDFGrid.from_object(obj), placed.pose)
+    g = torch.Generator().manual_seed(1)
+    points = torch.tensor(placed.centre, dtype=torch.float32) + 0.05 * torch.randn(
+        2000, 3, generator=g)
+    exact = world.signed_distance(points)
+    near = exact.abs() < 0.01
+    assert float((placed_sdf(points) - exact)[near].abs().max()) < 0.002

@@ -22,7 +22,7 @@ from scipy.spatial import cKDTree
 from goalgrasp.objects.mesh import ObjectMesh, PlacedObject, surface_samples
 from goalgrasp.objects.surface import ObjectSurface
 
-__all__ = ["SDFGrid"]
+__all__ = ["SDFGrid", "PlacedSDF"]
 
 
 class SDFGrid(torch.nn.Module):
@@ -91,5 +91,30 @@ class SDFGrid(torch.nn.Module):
         # Beyond the box: add the distance to it, so far points stay far and positive.
         outside = (torch.relu(self.lower - points) + torch.relu(points - self.upper)).norm(dim=-1)
         return value + outside
+
+    signed_distance = forward
+
+
+class PlacedSDF(torch.nn.Module):
+    """An object-frame :class:`SDFGrid` queried with world points through the object's pose.
+
+    Build the grid once per object (canonical frame) and reuse it for every placement.
+
+    Args:
+        grid: the object's grid in its canonical frame.
+        pose: (4, 4) object-to-world transform (rigid).
+    """
+
+    def __init__(self, grid: SDFGrid, pose: np.ndarray | torch.Tensor) -> None:
+        super().__init__()
+        self.grid = grid
+        pose = torch.as_tensor(np.asarray(pose, dtype=np.float64), dtype=grid.volume.dtype)
+        self.register_buffer("rotation", pose[:3, :3].clone())
+        self.register_buffer("position", pose[:3, 3].clone())
+
+    def forward(self, points: torch.Tensor) -> torch.Tensor:
+        """Signed distance (..., P) meters at world ``points`` (..., P, 3); negative inside."""
+        local = (points.to(self.rotation.dtype) - self.position) @ self.rotation
+        return self.grid(local)
 
     signed_distance = forward
