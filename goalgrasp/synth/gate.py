@@ -1,0 +1,126 @@
+"""The quality gate every synthetic grasp must pass (shared metrics, exact surface queries).
+
+A grasp is kept only if all hold (thresholds are module constants):
+
+* the grasp holds: thumb and at least two other fingers within 5 mm of the object;
+* the deepest right-hand vertex is at most 3 mm inside the object;
+* no other body vertex is more than 5 mm inside the object or the support;
+* each foot's lowest sole vertex is within 1 cm of the ground;
+* the head looks at the object: orientation error at most 15°;
+* joint limits respected (within 2°).
+
+Failures are rejected and counted by reason, never kept.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from goalgrasp.body.base import BodyModel
+from goalgrasp.body.limits import joint_limits
+from goalgrasp.evaluate import metrics
+from goalgrasp.objects.surface import ObjectSurface
+from goalgrasp.synth.grasp_search import box_signed_distance
+
+__all__ = ["GateResult", "grasp_gate", "HAND_PENETRATION_MM", "BODY_PENETRATION_MM",
+           "SOLE_TOLERANCE_M", "HEAD_ERROR_DEG", "LIMIT_TOLERANCE_DEG"]
+
+HAND_PENETRATION_MM = 3.0
+BODY_PENETRATION_MM = 5.0
+SOLE_TOLERANCE_M = 0.01
+HEAD_ERROR_DEG = 15.0
+LIMIT_TOLERANCE_DEG = 2.0
+
+
+@dataclass
+class GateResult:
+    """Per-grasp gate outcome (batched over B grasps).
+
+    Attributes:
+        passed: (B,) bool.
+        reasons: per grasp, the names of the failed checks.
+        metrics: per-grasp figures, each (B,) numpy: hand_penetration_mm, hand_inside_share,
+            body_penetration_mm, support_penetration_mm, sole_height_m (worst foot),
+            head_error_deg, fingers_in_contact, holds, limit_violation_deg.
+        contact: (B, K) bool right-hand vertices within 5 mm of the object.
+    """
+
+    passed: np.ndarray
+    reasons: list[list[str]]
+    metrics: dict[str, np.ndarray] = field(default_factory=dict)
+    contact: np.ndarray | None = None
+
+
+def grasp_gate(
+    body: BodyModel,
+    rotations: torch.Tensor,
+    translation: torch.Tensor,
+    shape: torch.Tensor,
+    surface: ObjectSurface,
+    support_centre: torch.Tensor,
+    support_size: torch.Tensor,
+    look_at: torch.Tensor,
+) -> GateResult:
+    """Check B whole-body grasps of one placed object (world frame; ``surface`` exact).
+
+    Args:
+        rotations: (B, J, 3, 3), translation: (B, 3), shape: (B, S) or (1, S).
+        surface: the placed object's exact surface.
+        support_centre, support_size: (3,) the support box.
+        look_at: (3,) the object centre the head should face.
+    """
+    regions = body.regions
+    with torch.no_grad():
+        v = body(rotations, translation, shape).vertices
+        hand = v[:, regions.right_hand]
+        pens = [metrics.hand_penetration(h, surface) for h in hand]  # pooled per grasp
+        depth = np.array([p.depth_mm for p in pens])
+        inside = np.array([p.inside_share for p in pens])
+        mask = metrics.contact_mask(hand, surface)
+        fingers = metrics.finger_contacts(mask, regions.right_fingers,
+                                          vertex_ids=regions.right_hand)
+        holds = np.atleast_1d(metrics.grasp_holds(fingers))
+        others = torch.ones(v.shape[1], dtype=torch.bool)
+        others[regions.right_hand] = False
+        # The right forearm may rest on the object's rim only within the same tolerance.
+        body_sd = surface.signed_distance(v[:, others])
+        body_pen = (-body_sd).clamp(min=0).amax(dim=1) * 1e3
+        sup_pen = (-box_signed_distance(v, support_centre, support_size)).clamp(min=0)
+        sup_pen = sup_pen.amax(dim=1) * 1e3
+        soles = torch.stack([v[:, regions.right_sole, 2].min(1).values,
+                             v[:, regions.left_sole, 2].min(1).values], 1)
+        sole_worst = soles.abs().amax(1)
+        head = np.atleast_1d(metrics.head_orientation_error(
+            v, look_at.expand(v.shape[0], 3), regions.head_pair))
+        violation = joint_limits(body).violation(rotations).amax(dim=(1, 2)).rad2deg()
+    n_fingers = np.sum([np.atleast_1d(f) for f in fingers.values()], axis=0)
+    checks = {
+        "grasp does not hold": ~holds,
+        "hand penetration": depth > HAND_PENETRATION_MM,
+        "body penetrates object": body_pen.numpy() > BODY_PENETRATION_MM,
+        "body penetrates support": sup_pen.numpy() > BODY_PENETRATION_MM,
+        "soles off the ground": sole_worst.numpy() > SOLE_TOLERANCE_M,
+        "head not looking": head > HEAD_ERROR_DEG,
+        "joint limits": violation.numpy() > LIMIT_TOLERANCE_DEG,
+    }
+    batch = v.shape[0]
+    reasons = [[k for k, bad in checks.items() if bool(bad[i])] for i in range(batch)]
+    return GateResult(
+        passed=np.array([not r for r in reasons]),
+        reasons=reasons,
+        metrics={
+            "hand_penetration_mm": depth,
+            "hand_inside_share": inside,
+            "body_penetration_mm": body_pen.numpy(),
+            "support_penetration_mm": sup_pen.numpy(),
+            "sole_height_m": sole_worst.numpy(),
+            "head_error_deg": head,
+            "fingers_in_contact": n_fingers,
+            "holds": holds,
+            "limit_violation_deg": violation.numpy(),
+        },
+        contact=np.asarray(mask),
+    )

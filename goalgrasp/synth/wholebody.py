@@ -1,0 +1,235 @@
+"""Whole-body pose for a chosen hand grasp, by batched optimisation over the body model.
+
+Given hand grasps (from :mod:`goalgrasp.synth.grasp_search`), find body poses whose right hand
+matches each grasp exactly while the person stands naturally:
+
+* the right hand's vertices on the grasp's (fingers copied from the grasp);
+* soles flat on the ground (each sole vertex at its height in the flat standing pose, the
+  lowest at z = 0);
+* the centre of mass (mean of a uniform vertex sample) over the feet;
+* the head looking at the object (head direction towards the object centre);
+* joint limits (:mod:`goalgrasp.body.limits`);
+* a naturalness prior: each joint near the relaxed standing pose, loosely for the right arm,
+  the spine, hips and knees (they do the reaching and bending), tightly for the left arm
+  (relaxed) and the neck;
+* no body vertex inside the object or the support.
+
+The stance is chosen by the solver: it starts from a standing pose facing the object at a
+reachable distance (the right shoulder behind the palm along the approach direction) and moves
+root, translation and joints freely. All grasps of a batch are solved at once (Adam).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import roma
+import torch
+
+from goalgrasp.body.base import BodyModel
+from goalgrasp.body.limits import joint_limits
+from goalgrasp.body.standing import standing_pose
+from goalgrasp.objects.sdf_grid import SDFGrid
+from goalgrasp.synth.grasp_search import box_signed_distance
+
+__all__ = ["WholeBodyConfig", "WholeBodyTarget", "WholeBodyResult", "solve_whole_body"]
+
+
+@dataclass
+class WholeBodyConfig:
+    """Weights and schedule of the whole-body solve (weights on squared residuals)."""
+
+    iterations: int = 700
+    lr: float = 0.035
+    hand: float = 3e5            #: per m^2 of right-hand vertex error
+    soles: float = 3e5           #: per m^2 of sole height error (vs. the flat standing foot)
+    com: float = 2e3             #: per m^2 of centre of mass outside 5 cm of the feet's centre
+    stance: float = 1e4          #: per m^2 of feet distance beyond 6 cm from the standing one
+    head: float = 100.0          #: per (1 - cos) of the head direction error
+    limits: float = 3e3          #: per rad^2 beyond the joint limits
+    natural: float = 2.0         #: per rad^2 away from the standing pose (scaled per joint)
+    contact: float = 3e5         #: per m^2 of body vertex inside object or support
+    clearance: float = 0.004     #: margin kept from the object for non-hand body parts, m
+    reach: float = 0.42          #: initial horizontal distance right shoulder -> palm, m
+
+
+@dataclass
+class WholeBodyTarget:
+    """Per-grasp inputs (batched, world frame, meters).
+
+    Attributes:
+        shape: (B, S) body shapes.
+        hand_rotations: (B, J, 3, 3) the grasps' floating-hand rotations (fingers used).
+        hand_vertices: (B, K, 3) target right-hand vertices (``regions.right_hand`` order).
+        approach: (B, 3) horizontal unit vectors from the body's side towards the object.
+        look_at: (B, 3) object centres.
+        support_centre, support_size: (B, 3) support boxes.
+    """
+
+    shape: torch.Tensor
+    hand_rotations: torch.Tensor
+    hand_vertices: torch.Tensor
+    approach: torch.Tensor
+    look_at: torch.Tensor
+    support_centre: torch.Tensor
+    support_size: torch.Tensor
+
+
+@dataclass
+class WholeBodyResult:
+    """Solved poses: rotations (B, J, 3, 3), translation (B, 3), final loss terms (B,) each."""
+
+    rotations: torch.Tensor
+    translation: torch.Tensor
+    terms: dict[str, torch.Tensor]
+
+
+def _natural_scale(body: BodyModel) -> torch.Tensor:
+    """(J,) per-joint weight of the naturalness prior (relative to the config's weight)."""
+    scale = torch.ones(body.num_joints)
+    for j, name in enumerate(body.joint_names):
+        low = name.lower()
+        right = low.endswith(".r") or low.startswith("right_")
+        left = low.endswith(".l") or low.startswith("left_")
+        if any(k in low for k in ("finger", "metacarpal", "thumb", "index", "middle", "ring",
+                                  "pinky", "eye", "jaw")):
+            scale[j] = 0.0  # fingers are fixed (right: the grasp; left: standing)
+        elif right and any(k in low for k in ("arm", "shoulder", "clavicle", "elbow", "wrist",
+                                              "collar")):
+            scale[j] = 0.05
+        elif left and any(k in low for k in ("arm", "shoulder", "clavicle", "elbow", "wrist",
+                                             "collar")):
+            scale[j] = 20.0
+        elif "spine" in low:
+            scale[j] = 0.5
+        elif any(k in low for k in ("upperleg", "lowerleg", "hip", "knee", "pelvis", "foot",
+                                    "ankle")):
+            scale[j] = 1.0
+        elif any(k in low for k in ("neck", "head")):
+            scale[j] = 0.5
+    scale[0] = 0.0  # the root is free
+    return scale
+
+
+def _initial_pose(body: BodyModel, target: WholeBodyTarget, cfg: WholeBodyConfig):
+    batch = target.shape.shape[0]
+    heading = torch.atan2(target.approach[:, 1], target.approach[:, 0])
+    rot, trans = standing_pose(body, target.shape, torch.zeros(batch, 2, dtype=body.dtype),
+                               heading)
+    with torch.no_grad():
+        joints = body(rot, trans, target.shape, vertex_ids=torch.zeros(0, dtype=torch.long)
+                      ).joints
+    shoulder = joints[:, body.joint_index(body.arm_chains["right"][0])]
+    palm = target.hand_vertices.mean(1)
+    # Put the right shoulder `reach` behind the palm along the approach direction.
+    goal = palm[:, :2] - cfg.reach * target.approach[:, :2]
+    trans = trans.clone()
+    trans[:, :2] += goal - shoulder[:, :2]
+    return rot, trans
+
+
+def solve_whole_body(
+    body: BodyModel,
+    target: WholeBodyTarget,
+    sdf: SDFGrid,
+    config: WholeBodyConfig | None = None,
+) -> WholeBodyResult:
+    """Solve whole-body poses for a batch of hand grasps of one object (see module docstring)."""
+    cfg = config or WholeBodyConfig()
+    dtype, device = body.dtype, body.device
+    batch = target.shape.shape[0]
+    regions = body.regions
+    limits = joint_limits(body)
+    rot0, trans0 = _initial_pose(body, target, cfg)
+    # Fingers: the grasp's on the right hand, the standing pose's elsewhere.
+    finger_ids = torch.tensor([j for j, n in enumerate(body.joint_names)
+                               if _natural_scale_is_finger(n)], device=device)
+    right_fingers = torch.tensor([j for j in finger_ids.tolist()
+                                  if _is_right(body.joint_names[j])], device=device)
+    base = rot0.clone()
+    base[:, right_fingers] = target.hand_rotations[:, right_fingers]
+    free = torch.ones(body.num_joints, dtype=torch.bool, device=device)
+    free[finger_ids] = False
+
+    hand_k = regions.right_hand_sample
+    hand_pos = torch.searchsorted(regions.right_hand, hand_k)  # positions in right_hand order
+    com_ids = torch.arange(0, body.num_vertices, max(1, body.num_vertices // 300))
+    head = regions.head_pair
+    # Every 4th sole vertex keeps each foot flat at a quarter of the cost.
+    right_sole, left_sole = regions.right_sole[::4], regions.left_sole[::4]
+    soles = torch.cat([right_sole, left_sole])
+    rest_ids = torch.cat([regions.body_sample, soles, com_ids, head, hand_k]).unique()
+    pos = {name: torch.searchsorted(rest_ids, ids) for name, ids in
+           (("hand", hand_k), ("soles", soles), ("com", com_ids), ("head", head))}
+    not_hand = ~torch.isin(rest_ids, regions.right_hand)
+    rest = body.rest(target.shape, vertex_ids=rest_ids)
+    with torch.no_grad():
+        standing = body.pose(rest, rot0, trans0).vertices
+        sole_height = standing[:, pos["soles"], 2]
+        n_right = len(right_sole)
+        feet_apart = (standing[:, pos["soles"][:n_right], :2].mean(1)
+                      - standing[:, pos["soles"][n_right:], :2].mean(1)).norm(dim=-1)
+    target_hand = target.hand_vertices[:, hand_pos]
+    natural = (_natural_scale(body).to(device=device, dtype=dtype) * cfg.natural)
+
+    omega = torch.zeros(batch, body.num_joints, 3, dtype=dtype, device=device, requires_grad=True)
+    shift = torch.zeros(batch, 3, dtype=dtype, device=device, requires_grad=True)
+    optim = torch.optim.Adam([omega, shift], lr=cfg.lr)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(optim, cfg.iterations, eta_min=cfg.lr / 20)
+
+    def evaluate():
+        delta = roma.rotvec_to_rotmat(omega * free[None, :, None])
+        rotations = base.clone()
+        rotations[:, 0] = delta[:, 0] @ base[:, 0]             # root: world-axis delta
+        rotations[:, 1:] = base[:, 1:] @ delta[:, 1:]          # joints: local delta
+        translation = trans0 + shift
+        v = body.pose(rest, rotations, translation).vertices
+        terms = {}
+        terms["hand"] = (v[:, pos["hand"]] - target_hand).square().sum(-1).mean(-1)
+        terms["soles"] = (v[:, pos["soles"], 2] - sole_height).square().mean(-1)
+        soles = v[:, pos["soles"]]
+        feet_centre = soles[..., :2].mean(1)
+        com = v[:, pos["com"], :2].mean(1)
+        terms["com"] = ((com - feet_centre).norm(dim=-1) - 0.05).clamp(min=0).square()
+        apart = (soles[:, :n_right, :2].mean(1) - soles[:, n_right:, :2].mean(1)).norm(dim=-1)
+        terms["stance"] = ((apart - feet_apart).abs() - 0.06).clamp(min=0).square()
+        hv = v[:, pos["head"]]
+        head_dir = torch.nn.functional.normalize(hv[:, 1] - hv[:, 0], dim=-1)
+        to_obj = torch.nn.functional.normalize(target.look_at - hv.mean(1), dim=-1)
+        terms["head"] = 1.0 - (head_dir * to_obj).sum(-1)
+        terms["limits"] = limits.penalty(rotations)
+        terms["natural"] = (omega.square().sum(-1) * natural).sum(-1)
+        body_v = v[:, not_hand]
+        inside_obj = (cfg.clearance - sdf(body_v)).clamp(min=0)
+        inside_sup = (-box_signed_distance(body_v, target.support_centre[:, None],
+                                           target.support_size[:, None])).clamp(min=0)
+        terms["contact"] = (inside_obj.square() + inside_sup.square()).sum(-1)
+        weights = {"hand": cfg.hand, "soles": cfg.soles, "com": cfg.com, "stance": cfg.stance,
+                   "head": cfg.head,
+                   "limits": cfg.limits, "natural": 1.0, "contact": cfg.contact}
+        loss = sum(weights[k] * terms[k] for k in terms)
+        return loss, terms, rotations, translation
+
+    for _ in range(cfg.iterations):
+        optim.zero_grad(set_to_none=True)
+        loss, _, _, _ = evaluate()
+        loss.sum().backward()
+        optim.step()
+        sched.step()
+    with torch.no_grad():
+        _, terms, rotations, translation = evaluate()
+    return WholeBodyResult(rotations=rotations.detach(), translation=translation.detach(),
+                           terms={k: t.detach() for k, t in terms.items()})
+
+
+def _is_right(name: str) -> bool:
+    low = name.lower()
+    return low.endswith(".r") or low.startswith("right_")
+
+
+def _natural_scale_is_finger(name: str) -> bool:
+    low = name.lower()
+    return any(k in low for k in ("finger", "metacarpal", "thumb", "index", "middle", "ring",
+                                  "pinky"))
+
+
