@@ -69,6 +69,19 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("info", help="versions, body backends, caches and weights found")
     _add_common(p)
 
+    p = sub.add_parser("corpus", help="make the synthetic training corpus")
+    corpus = p.add_subparsers(dest="corpus_command", required=True)
+    g = corpus.add_parser("grasps", help="whole-body static grasps (resumable, parallel)")
+    g.add_argument("--objects", default="builtin",
+                   help="'builtin', a GSO-style folder (index.json) or a folder of mesh files")
+    g.add_argument("--n", type=int, required=True, help="number of scenes to make")
+    g.add_argument("--out", type=Path, required=True, help="output folder (resumes if present)")
+    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 1)),
+                   help="parallel processes (default: one per CPU core)")
+    g.add_argument("--per-scene", type=int, default=2, help="grasps kept per scene")
+    _add_common(g)
+
     p = sub.add_parser("pose", help="write the default body standing before a placed object")
     _add_placement(p)
     p.add_argument("--out", required=True, type=Path, help="output folder")
@@ -188,7 +201,21 @@ class _staging:
             shutil.rmtree(self.tmp, ignore_errors=True)
 
 
-COMMANDS = {"setup": _cmd_setup, "info": _cmd_info, "pose": _cmd_pose}
+def _cmd_corpus(args: argparse.Namespace) -> None:
+    from goalgrasp.synth.corpus_grasps import run_grasp_corpus
+
+    report = run_grasp_corpus(args.objects, args.n, args.out, seed=args.seed,
+                              workers=args.workers, per_scene=args.per_scene,
+                              progress=not args.quiet)
+    rate = report["this_run"]["grasps_per_second"]
+    sys.stdout.write(
+        f"{report['accepted']} grasps from {report['scenes']} scenes "
+        f"(gate pass rate {100 * report['gate_pass_rate']:.1f} %"
+        + (f", {rate:.2f} grasps/s this run" if rate else "")
+        + f"); report in {args.out}/report/report.md\n")
+
+
+COMMANDS = {"setup": _cmd_setup, "info": _cmd_info, "pose": _cmd_pose, "corpus": _cmd_corpus}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

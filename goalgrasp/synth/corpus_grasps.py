@@ -1,0 +1,288 @@
+"""``goalgrasp corpus grasps``: many whole-body static grasps, resumable, parallel, reported.
+
+Layout of ``--out``:
+
+    config.json                          the run's settings (a resumed run must match them)
+    grasps/{train,validation}/scene_IIIIII_K.npz   accepted grasps (goalgrasp.data.Sequence)
+    scenes/scene_IIIIII.json             one record per finished scene (written last: the
+                                         scene's "done" marker; a resumed run skips it)
+    report/report.json, report.md, grasps.png     the summary and pictures
+
+Scene ``i`` depends only on (seed, i) and every computation is single-threaded and seeded, so
+the output does not depend on ``--workers`` nor on interruptions.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from goalgrasp.synth.scenes import (
+    ObjectEntry,
+    builtin_pool,
+    list_gso_objects,
+    scene_at,
+)
+
+__all__ = ["object_pool", "run_grasp_corpus", "write_report"]
+
+MESH_SUFFIXES = (".ply", ".obj", ".stl", ".glb", ".gltf", ".off")
+
+
+def object_pool(objects: str) -> list[ObjectEntry]:
+    """Objects to draw from: ``"builtin"``, a GSO-style folder (``index.json``), or a folder of
+    mesh files (each file one object, its split from its name)."""
+    if objects == "builtin":
+        return builtin_pool()
+    folder = Path(objects)
+    if not folder.is_dir():
+        raise ValueError(f"--objects {objects!r} is neither 'builtin' nor a folder of meshes")
+    if (folder / "index.json").exists():
+        pool = list_gso_objects(folder)
+    else:
+        pool = [ObjectEntry(str(p), p.stem, str(p)) for p in sorted(folder.iterdir())
+                if p.suffix.lower() in MESH_SUFFIXES]
+    if not pool:
+        raise ValueError(f"no mesh files ({', '.join(MESH_SUFFIXES)}) in {folder}")
+    return pool
+
+
+def _atomic_json(path: Path, data: Any) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp.write_text(json.dumps(data, indent=1, sort_keys=True))
+    os.replace(tmp, path)
+
+
+# --- worker --------------------------------------------------------------------------------
+_state: dict[str, Any] = {}
+
+
+def _init_worker(pool: list[ObjectEntry], seed: int, out: str, config) -> None:
+    import torch
+
+    from goalgrasp.body import create_body
+    from goalgrasp.synth.grasps import ObjectCache
+
+    torch.set_num_threads(1)  # one core per worker; threads would only contend
+    _state.update(pool=pool, seed=seed, out=Path(out), body=create_body("anny"),
+                  cache=ObjectCache(pool), config=config)
+
+
+def _run_scene(index: int) -> dict:
+    from goalgrasp.data.sequence import save_sequence
+    from goalgrasp.synth.grasps import synthesize_scene
+
+    start = time.perf_counter()
+    body, out = _state["body"], _state["out"]
+    scene = scene_at(_state["pool"], _state["seed"], index, body)
+    result = synthesize_scene(scene, body, _state["cache"], _state["config"])
+    files = []
+    for k, seq in enumerate(result.sequences):
+        path = out / "grasps" / scene.split / f"scene_{index:06d}_{k}.npz"
+        save_sequence(path, seq)
+        files.append(str(path.relative_to(out)))
+    record = {
+        "index": index, "object": scene.object_name, "source": scene.object_source,
+        "split": scene.split, "support_top": scene.support_top, "stature": scene.stature,
+        "candidates": result.candidates,
+        "passed": result.candidates - result.rejected.get("rejected grasps", 0),
+        "accepted": files, "kinds": result.kinds, "metrics": result.metrics,
+        "rejected": dict(result.rejected), "seconds": time.perf_counter() - start,
+    }
+    _atomic_json(out / "scenes" / f"scene_{index:06d}.json", record)
+    return record
+
+
+# --- driver --------------------------------------------------------------------------------
+def run_grasp_corpus(
+    objects: str, n: int, out: str | os.PathLike, seed: int = 0, workers: int = 1,
+    per_scene: int = 2, progress: bool = True, config=None,
+) -> dict:
+    """Make (or resume) a grasp corpus of ``n`` scenes; returns the report (see module doc).
+
+    ``config`` (a :class:`~goalgrasp.synth.grasps.GraspSynthConfig`) overrides the default
+    search and solver settings (tests use a fast one); ``per_scene`` is applied to it.
+    """
+    import dataclasses
+
+    from tqdm import tqdm
+
+    from goalgrasp.synth.grasps import GraspSynthConfig
+
+    config_obj = dataclasses.replace(config or GraspSynthConfig(), per_scene=per_scene)
+
+    if n < 1:
+        raise ValueError(f"--n must be at least 1, got {n}")
+    if workers < 1:
+        raise ValueError(f"--workers must be at least 1, got {workers}")
+    pool = object_pool(objects)
+    out = Path(out)
+    config = {"objects": str(objects), "seed": seed, "per_scene": per_scene,
+              "generator": "goalgrasp.synth.grasps/1",
+              "settings": json.loads(json.dumps(dataclasses.asdict(config_obj)))}
+    try:
+        for sub in ("grasps/train", "grasps/validation", "scenes", "report"):
+            (out / sub).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OSError(f"cannot write to output folder {out}: {exc.strerror}; choose another --out"
+                      ) from None
+    config_path = out / "config.json"
+    if config_path.exists():
+        previous = json.loads(config_path.read_text())
+        if previous != config:
+            raise ValueError(f"{out} holds a corpus made with other settings; use the same "
+                             "--objects/--seed/--per-scene to resume it, or another --out")
+    else:
+        _atomic_json(config_path, config)
+    done = {int(p.stem.split("_")[1]) for p in (out / "scenes").glob("scene_*.json")}
+    todo = [i for i in range(n) if i not in done]
+    start = time.perf_counter()
+    bar = tqdm(total=n, initial=n - len(todo), desc="grasp scenes", unit="scene",
+               disable=not progress)
+    accepted = 0
+    if workers == 1:
+        _init_worker(pool, seed, str(out), config_obj)
+        results = map(_run_scene, todo)
+        for record in results:
+            accepted += len(record["accepted"])
+            bar.set_postfix(accepted=accepted)
+            bar.update()
+    else:
+        ctx = mp.get_context("fork")
+        with ctx.Pool(workers, _init_worker, (pool, seed, str(out), config_obj)) as procs:
+            for record in procs.imap_unordered(_run_scene, todo):
+                accepted += len(record["accepted"])
+                bar.set_postfix(accepted=accepted)
+                bar.update()
+    bar.close()
+    elapsed = time.perf_counter() - start
+    gso_dir = str(objects) if (Path(objects) / "index.json").exists() else None
+    return write_report(out, n, elapsed_new=elapsed, new_scenes=len(todo), workers=workers,
+                        gso_dir=gso_dir)
+
+
+def _summary(values: list[float]) -> dict:
+    if not values:
+        return {}
+    a = np.asarray(values, dtype=np.float64)
+    return {"median": float(np.median(a)), "p10": float(np.percentile(a, 10)),
+            "p90": float(np.percentile(a, 90)), "max": float(a.max()), "min": float(a.min())}
+
+
+def write_report(out: Path, n: int, elapsed_new: float = 0.0, new_scenes: int = 0,
+                 workers: int = 1, pictures: int = 4, gso_dir: str | None = None) -> dict:
+    """Summarise the scene records under ``out`` into report.json, report.md and grasps.png."""
+    records = [json.loads(p.read_text()) for p in sorted((out / "scenes").glob("scene_*.json"))
+               if int(p.stem.split("_")[1]) < n]
+    per_object: dict[str, Counter] = {}
+    reasons: Counter = Counter()
+    kinds: Counter = Counter()
+    figures: dict[str, list[float]] = {}
+    for r in records:
+        c = per_object.setdefault(r["object"], Counter())
+        c.update(scenes=1, candidates=r["candidates"], passed=r["passed"],
+                 accepted=len(r["accepted"]))
+        reasons.update(r["rejected"])
+        kinds.update(r["kinds"])
+        for m in r["metrics"]:
+            for k, v in m.items():
+                if isinstance(v, int | float) and not isinstance(v, bool):
+                    figures.setdefault(k, []).append(float(v))
+    candidates = sum(c["candidates"] for c in per_object.values())
+    passed = sum(c["passed"] for c in per_object.values())
+    accepted = sum(c["accepted"] for c in per_object.values())
+    seconds = sum(r["seconds"] for r in records)
+    report = {
+        "scenes": len(records), "candidates": candidates, "passed": passed,
+        "accepted": accepted, "gate_pass_rate": passed / candidates if candidates else 0.0,
+        "scenes_with_a_grasp": sum(1 for r in records if r["accepted"]),
+        "rejections": dict(reasons), "kinds": dict(kinds),
+        "metrics": {k: _summary(v) for k, v in sorted(figures.items())},
+        "per_object": {k: dict(v) for k, v in sorted(per_object.items())},
+        "worker_seconds_per_grasp": seconds / accepted if accepted else None,
+        "this_run": {"new_scenes": new_scenes, "seconds": elapsed_new, "workers": workers,
+                     "grasps_per_second": (sum(len(r["accepted"]) for r in records[-new_scenes:])
+                                           / elapsed_new) if new_scenes and elapsed_new else None},
+    }
+    _atomic_json(out / "report" / "report.json", report)
+    (out / "report" / "report.md").write_text(_markdown(report))
+    shown = [(r, f) for r in records for f in r["accepted"]][:pictures]
+    if shown:
+        _pictures(out, shown, gso_dir)
+    return report
+
+
+def _markdown(rep: dict) -> str:
+    lines = ["# Grasp corpus report", "",
+             f"- scenes: {rep['scenes']} ({rep['scenes_with_a_grasp']} with an accepted grasp)",
+             f"- candidate grasps solved: {rep['candidates']}, passed the gate: {rep['passed']} "
+             f"({100 * rep['gate_pass_rate']:.1f} %), kept: {rep['accepted']}",
+             f"- grasp types kept: {rep['kinds']}", "", "## Rejections (a grasp may fail several "
+             "checks)", "", "| reason | count |", "| --- | --- |"]
+    lines += [f"| {k} | {v} |" for k, v in sorted(rep["rejections"].items(), key=lambda x: -x[1])]
+    lines += ["", "## Metrics of kept grasps", "", "| metric | median | p10 | p90 | max |",
+              "| --- | --- | --- | --- | --- |"]
+    for k, s in rep["metrics"].items():
+        if s:
+            lines.append(f"| {k} | {s['median']:.3g} | {s['p10']:.3g} | {s['p90']:.3g} | "
+                         f"{s['max']:.3g} |")
+    lines += ["", "## Per object", "",
+              "| object | scenes | candidates | passed | kept | pass rate |",
+              "| --- | --- | --- | --- | --- | --- |"]
+    for k, c in rep["per_object"].items():
+        rate = 100 * c.get("passed", 0) / c["candidates"] if c.get("candidates") else 0.0
+        lines.append(f"| {k} | {c['scenes']} | {c.get('candidates', 0)} | {c.get('passed', 0)} "
+                     f"| {c.get('accepted', 0)} | {rate:.0f} % |")
+    lines += ["", "![grasps](grasps.png)", ""]
+    return "\n".join(lines)
+
+
+def _pictures(out: Path, shown: list, gso_dir: str | None) -> None:
+    """Each kept grasp from two views plus a hand close-up, in one grid."""
+    import torch
+
+    from goalgrasp.body import create_body
+    from goalgrasp.data.sequence import load_sequence, resolve_object
+    from goalgrasp.export import (
+        Ground,
+        MeshItem,
+        box_item,
+        frame_points,
+        image_grid,
+        render,
+        save_png,
+    )
+    from goalgrasp.objects import place_object
+
+    body = create_body("anny")
+    images = []
+    for _record, file in shown:
+        seq = load_sequence(out / file)
+        obj = resolve_object(seq, gso_dir=gso_dir)
+        pose = seq.object_pose[0]
+        placed = place_object(obj, pose[:3, 3], float(np.arctan2(pose[1, 0], pose[0, 0])))
+        with torch.no_grad():
+            v = body(torch.as_tensor(seq.rotations), torch.as_tensor(seq.translation),
+                     torch.as_tensor(seq.shape)[None]).vertices[0].numpy()
+        items = [MeshItem(v, body.faces.numpy(), (0.78, 0.66, 0.56), cull_back=True),
+                 MeshItem(placed.vertices, placed.faces, (0.3, 0.5, 0.9)),
+                 box_item(seq.support["centre"], seq.support["size"])]
+        scene_points = np.concatenate([v, placed.vertices])
+        ahead = seq.meta["scene"]["approach_direction"]
+        facing = float(np.degrees(np.arctan2(ahead[1], ahead[0])))
+        # Camera azimuths (goalgrasp.export.camera): front-left of the body, then its right.
+        for az in (facing + 50, facing - 90):
+            images.append(render(items, frame_points(scene_points, az, 15, width=320,
+                                                     height=320), ground=Ground()))
+        hand = v[body.regions.right_hand.numpy()]
+        images.append(render(items, frame_points(np.concatenate([hand, placed.vertices]),
+                                                 facing - 40, 35, width=320, height=320,
+                                                 margin=0.2)))
+    save_png(out / "report" / "grasps.png", image_grid(images, 3))
