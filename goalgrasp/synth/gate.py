@@ -9,7 +9,9 @@ A grasp is kept only if all hold (thresholds are module constants):
 * the head looks at the object: orientation error at most 15°;
 * joint limits respected (within 2°).
 
-Failures are rejected and counted by reason, never kept.
+Failures are rejected and counted by reason, never kept. Reported but not (yet) gated: the
+thumb's opposition (``opposition_cos``, the lowest cosine between the thumb's contact normal
+and a touching finger's; a firm wrap or pinch reads below :data:`OPPOSITION_COS`).
 """
 
 from __future__ import annotations
@@ -26,13 +28,14 @@ from goalgrasp.objects.surface import ObjectSurface
 from goalgrasp.synth.grasp_search import box_signed_distance
 
 __all__ = ["GateResult", "grasp_gate", "HAND_PENETRATION_MM", "BODY_PENETRATION_MM",
-           "SOLE_TOLERANCE_M", "HEAD_ERROR_DEG", "LIMIT_TOLERANCE_DEG"]
+           "SOLE_TOLERANCE_M", "HEAD_ERROR_DEG", "LIMIT_TOLERANCE_DEG", "OPPOSITION_COS"]
 
 HAND_PENETRATION_MM = 3.0
 BODY_PENETRATION_MM = 5.0
 SOLE_TOLERANCE_M = 0.01
 HEAD_ERROR_DEG = 15.0
 LIMIT_TOLERANCE_DEG = 2.0
+OPPOSITION_COS = -0.3
 
 
 @dataclass
@@ -52,6 +55,26 @@ class GateResult:
     reasons: list[list[str]]
     metrics: dict[str, np.ndarray] = field(default_factory=dict)
     contact: np.ndarray | None = None
+
+
+def _opposition(hand: torch.Tensor, surface: ObjectSurface, regions) -> np.ndarray:
+    """(B,) the most opposed pair: the lowest cosine between the thumb's contact normal and a
+    touching finger's (each at its vertex nearest the object; touching within 5 mm). A wrap
+    or pinch has the thumb against some finger (near -1); fingertips resting on one face of a
+    flat board do not (near +1). 1.0 when the thumb or every finger is off the object."""
+    query = surface.nearest(hand)
+    normals, dist = query.normals, query.distances
+    rows = torch.arange(len(hand))
+    contact = []
+    for ids in regions.right_fingers.values():
+        cols = torch.nonzero(torch.isin(regions.right_hand, ids))[:, 0]
+        best = cols[dist[:, cols].argmin(dim=1)]
+        contact.append((normals[rows, best], dist[rows, best] <= 0.005))
+    thumb, thumb_touch = contact[0]
+    cosines = torch.stack([torch.where(touch & thumb_touch, (thumb * n).sum(-1),
+                                       torch.ones_like(touch, dtype=n.dtype))
+                           for n, touch in contact[1:]])
+    return cosines.min(0).values.numpy()
 
 
 def grasp_gate(
@@ -83,6 +106,7 @@ def grasp_gate(
         fingers = metrics.finger_contacts(mask, regions.right_fingers,
                                           vertex_ids=regions.right_hand)
         holds = np.atleast_1d(metrics.grasp_holds(fingers))
+        opposition = _opposition(hand, surface, regions)
         others = torch.ones(v.shape[1], dtype=torch.bool)
         others[regions.right_hand] = False
         # The right forearm may rest on the object's rim only within the same tolerance.
@@ -120,6 +144,7 @@ def grasp_gate(
             "head_error_deg": head,
             "fingers_in_contact": n_fingers,
             "holds": holds,
+            "opposition_cos": opposition,
             "limit_violation_deg": violation.numpy(),
         },
         contact=np.asarray(mask),
