@@ -35,7 +35,6 @@ class HandSpec:
     fingers: dict[str, tuple[str, str, str]]  # per finger of FINGERS, proximal -> distal
     index_knuckle: str
     pinky_knuckle: str
-    middle_knuckle: str
 
 
 HAND_SPECS = {
@@ -43,13 +42,12 @@ HAND_SPECS = {
         wrist="wrist.R",
         fingers={name: tuple(f"finger{k}-{s}.R" for s in (1, 2, 3))
                  for k, name in enumerate(FINGERS, start=1)},
-        index_knuckle="finger2-1.R", pinky_knuckle="finger5-1.R", middle_knuckle="finger3-1.R",
+        index_knuckle="finger2-1.R", pinky_knuckle="finger5-1.R",
     ),
     "smplx": HandSpec(
         wrist="right_wrist",
         fingers={name: tuple(f"right_{name}{s}" for s in (1, 2, 3)) for name in FINGERS},
         index_knuckle="right_index1", pinky_knuckle="right_pinky1",
-        middle_knuckle="right_middle1",
     ),
 }
 

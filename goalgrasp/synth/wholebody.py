@@ -91,8 +91,7 @@ def _natural_scale(body: BodyModel) -> torch.Tensor:
         low = name.lower()
         right = low.endswith(".r") or low.startswith("right_")
         left = low.endswith(".l") or low.startswith("left_")
-        if any(k in low for k in ("finger", "metacarpal", "thumb", "index", "middle", "ring",
-                                  "pinky", "eye", "jaw")):
+        if _is_finger(name) or any(k in low for k in ("eye", "jaw")):
             scale[j] = 0.0  # fingers are fixed (right: the grasp; left: standing)
         elif right and any(k in low for k in ("arm", "shoulder", "clavicle", "elbow", "wrist",
                                               "collar")):
@@ -143,7 +142,7 @@ def solve_whole_body(
     rot0, trans0 = _initial_pose(body, target, cfg)
     # Fingers: the grasp's on the right hand, the standing pose's elsewhere.
     finger_ids = torch.tensor([j for j, n in enumerate(body.joint_names)
-                               if _natural_scale_is_finger(n)], device=device)
+                               if _is_finger(n)], device=device)
     right_fingers = torch.tensor([j for j in finger_ids.tolist()
                                   if _is_right(body.joint_names[j])], device=device)
     base = rot0.clone()
@@ -227,7 +226,7 @@ def _is_right(name: str) -> bool:
     return low.endswith(".r") or low.startswith("right_")
 
 
-def _natural_scale_is_finger(name: str) -> bool:
+def _is_finger(name: str) -> bool:
     low = name.lower()
     return any(k in low for k in ("finger", "metacarpal", "thumb", "index", "middle", "ring",
                                   "pinky"))
