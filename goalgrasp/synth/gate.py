@@ -109,9 +109,15 @@ def grasp_gate(
         opposition = _opposition(hand, surface, regions)
         others = torch.ones(v.shape[1], dtype=torch.bool)
         others[regions.right_hand] = False
-        # The right forearm may rest on the object's rim only within the same tolerance.
-        body_sd = surface.signed_distance(v[:, others])
-        body_pen = (-body_sd).clamp(min=0).amax(dim=1) * 1e3
+        # Exact queries only where a vertex could be inside: within the object's box.
+        rest = v[:, others]
+        lo = surface.vertices.min(0).values - 0.01
+        hi = surface.vertices.max(0).values + 0.01
+        near = ((rest > lo) & (rest < hi)).all(-1)
+        body_pen = torch.zeros(v.shape[0], dtype=v.dtype)
+        for i in torch.nonzero(near.any(1))[:, 0].tolist():
+            sd = surface.signed_distance(rest[i, near[i]])
+            body_pen[i] = (-sd).clamp(min=0).max() * 1e3
         sup_pen = (-box_signed_distance(v, support_centre, support_size)).clamp(min=0)
         sup_pen = sup_pen.amax(dim=1) * 1e3
         soles = torch.stack([v[:, regions.right_sole, 2].min(1).values,

@@ -51,6 +51,8 @@ class WholeBodyConfig:
     contact: float = 3e5         #: per m^2 of body vertex inside object or support
     clearance: float = 0.004     #: margin kept from the object for non-hand body parts, m
     reach: float = 0.42          #: initial horizontal distance right shoulder -> palm, m
+    tolerance: float = 0.02      #: stop when 50 steps lower the loss by less than this share
+    hand_done: float = 0.003     #: ... and every hand is within this of its grasp (rms), m
 
 
 @dataclass
@@ -209,12 +211,20 @@ def solve_whole_body(
         loss = sum(weights[k] * terms[k] for k in terms)
         return loss, terms, rotations, translation
 
-    for _ in range(cfg.iterations):
+    previous = None
+    for step in range(cfg.iterations):
         optim.zero_grad(set_to_none=True)
-        loss, _, _, _ = evaluate()
+        loss, terms, _, _ = evaluate()
         loss.sum().backward()
         optim.step()
         sched.step()
+        # Stop early once every hand is on its grasp and the loss has settled.
+        if step % 50 == 49:
+            total = float(loss.detach().sum())
+            settled = previous is not None and previous - total < cfg.tolerance * previous
+            if settled and float(terms["hand"].detach().max()) < cfg.hand_done ** 2:
+                break
+            previous = total
     with torch.no_grad():
         _, terms, rotations, translation = evaluate()
     return WholeBodyResult(rotations=rotations.detach(), translation=translation.detach(),
