@@ -12,6 +12,7 @@ from typing import Literal
 import torch
 
 from goalgrasp.body.base import FORWARD, UP, BodyModel, BodyOutput, RestState
+from goalgrasp.body.limits import JointLimits, joint_limits
 from goalgrasp.body.regions import VertexRegions
 from goalgrasp.body.standing import heading_rotation, standing_pose
 
@@ -21,10 +22,12 @@ __all__ = [
     "UP",
     "BodyModel",
     "BodyOutput",
+    "JointLimits",
     "RestState",
     "VertexRegions",
     "create_body",
     "heading_rotation",
+    "joint_limits",
     "standing_pose",
 ]
 
