@@ -1,8 +1,13 @@
-"""The synthetic corpus: scenes (support, object, approach side, body shape) and object pools.
+"""The synthetic corpus: scenes, whole-body static grasps, and the grasp-corpus command.
 
 Conventions (DESIGN §2): right-handed world, +z up, ground z = 0, meters, radians.
 """
 
+from goalgrasp.synth.corpus_grasps import run_grasp_corpus
+from goalgrasp.synth.gate import GateResult, grasp_gate
+from goalgrasp.synth.grasp_search import GraspSearchConfig, HandGrasp, search_hand_grasps
+from goalgrasp.synth.grasps import GraspSynthConfig, ObjectCache, SceneResult, synthesize_scene
+from goalgrasp.synth.hand import RightHand
 from goalgrasp.synth.scenes import (
     STATURE_M,
     VALIDATION_BUILTINS,
@@ -20,6 +25,17 @@ from goalgrasp.synth.scenes import (
 )
 
 __all__ = [
+    "GateResult",
+    "GraspSearchConfig",
+    "GraspSynthConfig",
+    "HandGrasp",
+    "ObjectCache",
+    "RightHand",
+    "SceneResult",
+    "grasp_gate",
+    "run_grasp_corpus",
+    "search_hand_grasps",
+    "synthesize_scene",
     "STATURE_M",
     "VALIDATION_BUILTINS",
     "ObjectEntry",
