@@ -11,7 +11,10 @@ matches each grasp exactly while the person stands naturally:
 * joint limits (:mod:`goalgrasp.body.limits`);
 * a naturalness prior: each joint near the relaxed standing pose, loosely for the right arm,
   the spine, hips and knees (they do the reaching and bending), tightly for the left arm
-  (relaxed) and the neck;
+  (relaxed) and the neck; and a posture term on anatomical angles
+  (:mod:`goalgrasp.body.limits`): people turn and nod the head to look, they rarely tilt it
+  sideways, and a relaxed left arm does not swing out (neck and head lateral bending, left
+  shoulder abduction kept at their standing values);
 * no body vertex inside the object or the support.
 
 The stance is chosen by the solver: it starts from a standing pose facing the object at a
@@ -45,6 +48,7 @@ class WholeBodyConfig:
     soles: float = 3e5           #: per m^2 of sole height error (vs. the flat standing foot)
     com: float = 2e3             #: per m^2 of centre of mass outside 5 cm of the feet's centre
     stance: float = 1e4          #: per m^2 of feet distance beyond 6 cm from the standing one
+    posture: float = 30.0        #: per rad^2 of head tilt / left-arm abduction vs standing
     head: float = 100.0          #: per (1 - cos) of the head direction error
     limits: float = 3e3          #: per rad^2 beyond the joint limits
     natural: float = 2.0         #: per rad^2 away from the standing pose (scaled per joint)
@@ -172,6 +176,9 @@ def solve_whole_body(
                       - standing[:, pos["soles"][n_right:], :2].mean(1)).norm(dim=-1)
     target_hand = target.hand_vertices[:, hand_pos]
     natural = (_natural_scale(body).to(device=device, dtype=dtype) * cfg.natural)
+    posture_mask = _posture_mask(body).to(device=device, dtype=dtype)  # (J, 3)
+    with torch.no_grad():
+        posture0 = limits.angles(base)
 
     omega = torch.zeros(batch, body.num_joints, 3, dtype=dtype, device=device, requires_grad=True)
     shift = torch.zeros(batch, 3, dtype=dtype, device=device, requires_grad=True)
@@ -200,6 +207,8 @@ def solve_whole_body(
         terms["head"] = 1.0 - (head_dir * to_obj).sum(-1)
         terms["limits"] = limits.penalty(rotations)
         terms["natural"] = (omega.square().sum(-1) * natural).sum(-1)
+        terms["posture"] = ((limits.angles(rotations) - posture0).square()
+                            * posture_mask).sum((-1, -2))
         body_v = v[:, not_hand]
         inside_obj = (cfg.clearance - sdf(body_v)).clamp(min=0)
         inside_sup = (-box_signed_distance(body_v, target.support_centre[:, None],
@@ -207,7 +216,8 @@ def solve_whole_body(
         terms["contact"] = (inside_obj.square() + inside_sup.square()).sum(-1)
         weights = {"hand": cfg.hand, "soles": cfg.soles, "com": cfg.com, "stance": cfg.stance,
                    "head": cfg.head,
-                   "limits": cfg.limits, "natural": 1.0, "contact": cfg.contact}
+                   "limits": cfg.limits, "natural": 1.0, "contact": cfg.contact,
+                   "posture": cfg.posture}
         loss = sum(weights[k] * terms[k] for k in terms)
         return loss, terms, rotations, translation
 
@@ -229,6 +239,19 @@ def solve_whole_body(
         _, terms, rotations, translation = evaluate()
     return WholeBodyResult(rotations=rotations.detach(), translation=translation.detach(),
                            terms={k: t.detach() for k, t in terms.items()})
+
+
+def _posture_mask(body: BodyModel) -> torch.Tensor:
+    """(J, 3) which anatomical angles the posture term keeps at standing: lateral bending
+    (abduction) of the neck and head, and the left shoulder's abduction."""
+    mask = torch.zeros(body.num_joints, 3)
+    for j, name in enumerate(body.joint_names):
+        low = name.lower()
+        if "neck" in low or low == "head":
+            mask[j, 1] = 1.0
+        if low in ("upperarm01.l", "left_shoulder"):
+            mask[j, 1] = 1.0
+    return mask
 
 
 def _is_right(name: str) -> bool:
