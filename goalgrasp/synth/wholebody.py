@@ -49,7 +49,7 @@ class WholeBodyConfig:
     com: float = 2e3             #: per m^2 of centre of mass outside 5 cm of the feet's centre
     stance: float = 1e4          #: per m^2 of feet distance beyond 6 cm from the standing one
     posture: float = 30.0        #: per rad^2 of head tilt / left-arm abduction vs standing
-    head: float = 100.0          #: per (1 - cos) of the head direction error
+    head: float = 300.0          #: per (1 - cos) of the head direction error
     limits: float = 3e3          #: per rad^2 beyond the joint limits
     natural: float = 2.0         #: per rad^2 away from the standing pose (scaled per joint)
     contact: float = 3e5         #: per m^2 of body vertex inside object or support
