@@ -177,7 +177,7 @@ def _summary(values: list[float]) -> dict:
 
 
 def write_report(out: Path, n: int, elapsed_new: float = 0.0, new_scenes: int = 0,
-                 workers: int = 1, pictures: int = 4, gso_dir: str | None = None) -> dict:
+                 workers: int = 1, pictures: int = 6, gso_dir: str | None = None) -> dict:
     """Summarise the scene records under ``out`` into report.json, report.md and grasps.png."""
     records = [json.loads(p.read_text()) for p in sorted((out / "scenes").glob("scene_*.json"))
                if int(p.stem.split("_")[1]) < n]
@@ -213,7 +213,11 @@ def write_report(out: Path, n: int, elapsed_new: float = 0.0, new_scenes: int = 
     }
     _atomic_json(out / "report" / "report.json", report)
     (out / "report" / "report.md").write_text(_markdown(report))
-    shown = [(r, f) for r in records for f in r["accepted"]][:pictures]
+    # One grasp each from scenes spread over the run, so the pictures show variety.
+    with_grasp = [r for r in records if r["accepted"]]
+    picks = np.linspace(0, len(with_grasp) - 1, min(pictures, len(with_grasp))).round()
+    shown = [(with_grasp[int(i)], with_grasp[int(i)]["accepted"][0]) for i in picks] if (
+        with_grasp) else []
     if shown:
         _pictures(out, shown, gso_dir)
     return report
