@@ -6,13 +6,8 @@ import pytest
 import torch
 
 from goalgrasp.objects import ObjectSurface, builtin_object, make_object, place_object
-from goalgrasp.objects.sdf_grid import PlacedSDF, SDFGrid
-from goalgrasp.synth.grasp_search import (
-    GraspSearchConfig,
-    GraspSearchError,
-    box_signed_distance,
-    search_hand_grasps,
-)
+from goalgrasp.objects.sdf_grid import PlacedSDF, SDFGrid, box_signed_distance
+from goalgrasp.synth.grasp_search import GraspSearchConfig, GraspSearchError, search_hand_grasps
 from goalgrasp.synth.grasps import GraspSynthConfig, ObjectCache, synthesize_scene
 from goalgrasp.synth.hand import RightHand
 from goalgrasp.synth.scenes import Scene

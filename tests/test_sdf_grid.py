@@ -44,3 +44,13 @@ def test_placed_grid_equals_a_world_frame_grid():
     exact = world.signed_distance(points)
     near = exact.abs() < 0.01
     assert float((placed_sdf(points) - exact)[near].abs().max()) < 0.002
+
+
+def test_box_signed_distance_known_values():
+    from goalgrasp.objects.sdf_grid import box_signed_distance
+
+    centre, size = torch.tensor([0.0, 0.0, 0.4]), torch.tensor([1.0, 2.0, 0.8])
+    points = torch.tensor([[0.0, 0.0, 0.4], [0.0, 0.0, 1.0], [0.8, 0.0, 0.4], [0.8, 1.3, 0.4]])
+    d = box_signed_distance(points, centre, size)
+    expected = torch.tensor([-0.4, 0.2, 0.3, (0.3 ** 2 + 0.3 ** 2) ** 0.5])
+    assert torch.allclose(d, expected, atol=1e-6)

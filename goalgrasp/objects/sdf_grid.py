@@ -22,7 +22,7 @@ from scipy.spatial import cKDTree
 from goalgrasp.objects.mesh import ObjectMesh, PlacedObject, surface_samples
 from goalgrasp.objects.surface import ObjectSurface
 
-__all__ = ["SDFGrid", "PlacedSDF"]
+__all__ = ["SDFGrid", "PlacedSDF", "box_signed_distance"]
 
 
 class SDFGrid(torch.nn.Module):
@@ -118,3 +118,18 @@ class PlacedSDF(torch.nn.Module):
         return self.grid(local)
 
     signed_distance = forward
+
+
+def box_signed_distance(
+    points: torch.Tensor, centre: torch.Tensor, size: torch.Tensor
+) -> torch.Tensor:
+    """Signed distance (..., P) to an axis-aligned box, meters, negative inside.
+
+    Args:
+        points: (..., P, 3) query points.
+        centre, size: (..., 3) or (3,) the box's centre and side lengths (e.g. a table).
+    """
+    q = (points - centre).abs() - size / 2
+    outside = q.clamp(min=0).norm(dim=-1)
+    inside = q.max(dim=-1).values.clamp(max=0)
+    return outside + inside

@@ -24,8 +24,8 @@ import torch
 from goalgrasp.body.base import BodyModel
 from goalgrasp.body.limits import joint_limits
 from goalgrasp.evaluate import metrics
+from goalgrasp.objects.sdf_grid import box_signed_distance
 from goalgrasp.objects.surface import ObjectSurface
-from goalgrasp.synth.grasp_search import box_signed_distance
 
 __all__ = ["GateResult", "grasp_gate", "HAND_PENETRATION_MM", "BODY_PENETRATION_MM",
            "SOLE_TOLERANCE_M", "HEAD_ERROR_DEG", "LIMIT_TOLERANCE_DEG", "OPPOSITION_COS"]

@@ -41,11 +41,10 @@ import torch
 
 from goalgrasp.body.regions import FINGERS, farthest_point_sampling
 from goalgrasp.objects.mesh import PlacedObject, sample_surface
-from goalgrasp.objects.sdf_grid import SDFGrid
+from goalgrasp.objects.sdf_grid import SDFGrid, box_signed_distance
 from goalgrasp.synth.hand import RightHand
 
-__all__ = ["HandGrasp", "GraspSearchConfig", "search_hand_grasps", "box_signed_distance",
-           "GraspSearchError"]
+__all__ = ["HandGrasp", "GraspSearchConfig", "search_hand_grasps", "GraspSearchError"]
 
 KINDS = ("wrap", "handle", "pinch")
 
@@ -92,14 +91,6 @@ class HandGrasp:
     fingers_in_contact: tuple[str, ...]
     penetration: float
     score: float
-
-
-def box_signed_distance(points: torch.Tensor, centre: torch.Tensor, size: torch.Tensor):
-    """(..., P) signed distance to an axis-aligned box (negative inside), meters."""
-    q = (points - centre).abs() - size / 2
-    outside = q.clamp(min=0).norm(dim=-1)
-    inside = q.max(dim=-1).values.clamp(max=0)
-    return outside + inside
 
 
 def _site_azimuth(normal: torch.Tensor, approach: torch.Tensor) -> torch.Tensor:

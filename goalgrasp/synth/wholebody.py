@@ -32,8 +32,7 @@ import torch
 from goalgrasp.body.base import BodyModel
 from goalgrasp.body.limits import joint_limits
 from goalgrasp.body.standing import standing_pose
-from goalgrasp.objects.sdf_grid import SDFGrid
-from goalgrasp.synth.grasp_search import box_signed_distance
+from goalgrasp.objects.sdf_grid import SDFGrid, box_signed_distance
 
 __all__ = ["WholeBodyConfig", "WholeBodyTarget", "WholeBodyResult", "solve_whole_body"]
 
