@@ -62,6 +62,7 @@ bone directions do not depend on the shape).
 
 from __future__ import annotations
 
+import copy
 import math
 
 import roma
@@ -461,7 +462,9 @@ def joint_limits(body: BodyModel) -> JointLimits:
     Args:
         body: a body backend; its reference pose (default shape) defines the frames.
     Returns:
-        :class:`JointLimits` on the body's device and dtype.
+        a new :class:`JointLimits` on the body's device and dtype. The frames are built once
+        per body, dtype and device (the solvers ask on every call) and copied out, so a caller
+        moving its copy with ``.to()`` changes no one else's.
     Raises:
         ValueError: unknown backend, or joints that do not match the backend's table (e.g. an
             Anny rig other than ``anny-notoes``).
@@ -475,4 +478,8 @@ def joint_limits(body: BodyModel) -> JointLimits:
         raise ValueError(f"Joint limits for {name!r} cover its {len(table)} table joints; the "
                          f"body has {len(body.joint_names)} joints ({len(missing)} unknown, "
                          f"e.g. {missing[:3]}).")
-    return _build(body, table, hands)
+    cache = body.__dict__.setdefault("_joint_limits_cache", {})
+    key = (body.dtype, body.device)
+    if key not in cache:
+        cache[key] = _build(body, table, hands)
+    return copy.deepcopy(cache[key])
