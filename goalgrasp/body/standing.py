@@ -19,7 +19,8 @@ import torch
 from goalgrasp._checks import check_shape
 from goalgrasp.body.base import FORWARD, BodyModel
 
-__all__ = ["standing_pose", "heading_rotation", "ARM_ABDUCTION", "ARM_FORWARD", "ELBOW_FLEX"]
+__all__ = ["standing_pose", "heading_rotation", "rotation_between", "ARM_ABDUCTION",
+           "ARM_FORWARD", "ELBOW_FLEX"]
 
 ARM_ABDUCTION = math.radians(9.0)
 ARM_FORWARD = math.radians(4.0)
@@ -43,8 +44,10 @@ def heading_rotation(heading: torch.Tensor) -> torch.Tensor:
     return roma.rotvec_to_rotmat(rotvec)
 
 
-def _rotation_between(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """(B, 3, 3) smallest rotation taking unit vectors a (B, 3) to b (B, 3)."""
+def rotation_between(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """(..., 3, 3) smallest rotations taking unit vectors a (..., 3) to unit vectors b (..., 3)
+    (broadcast)."""
+    a, b = torch.broadcast_tensors(a, b)
     axis = torch.linalg.cross(a, b)
     sin = axis.norm(dim=-1, keepdim=True)
     cos = (a * b).sum(-1, keepdim=True)
@@ -64,14 +67,14 @@ def _arm_pose(body: BodyModel, rotations: torch.Tensor, joints: torch.Tensor) ->
         target = (down * math.cos(ARM_ABDUCTION) + outward * math.sin(ARM_ABDUCTION)
                   + forward * math.sin(ARM_FORWARD))
         target = (target / target.norm()).expand(joints.shape[0], 3)
-        upper_rot = _rotation_between(_unit(joints[:, lo] - joints[:, u]), target)
+        upper_rot = rotation_between(_unit(joints[:, lo] - joints[:, u]), target)
         rotations[:, u] = upper_rot
         # Forearm: from its reference direction (after the upper arm turned) to the upper arm's
         # direction bent forward by ELBOW_FLEX about the arm's lateral axis.
         axis = _unit(torch.linalg.cross(target, forward.expand_as(target)))
         bent = (roma.rotvec_to_rotmat(axis * ELBOW_FLEX) @ target[..., None])[..., 0]
         forearm = (upper_rot @ _unit(joints[:, h] - joints[:, lo])[..., None])[..., 0]
-        world = _rotation_between(forearm, bent)
+        world = rotation_between(forearm, bent)
         # Local rotation of the forearm: its parents' chained rotation is upper_rot.
         rotations[:, lo] = upper_rot.transpose(-1, -2) @ world @ upper_rot
 

@@ -14,6 +14,7 @@ the output does not depend on ``--workers`` nor on interruptions.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import multiprocessing as mp
 import os
@@ -147,20 +148,18 @@ def run_grasp_corpus(
     bar = tqdm(total=n, initial=n - len(todo), desc="grasp scenes", unit="scene",
                disable=not progress)
     accepted = 0
-    if workers == 1:
-        _init_worker(pool, seed, str(out), config_obj)
-        results = map(_run_scene, todo)
-        for record in results:
+    with contextlib.ExitStack() as stack:
+        if workers == 1:
+            _init_worker(pool, seed, str(out), config_obj)
+            records = map(_run_scene, todo)
+        else:
+            procs = stack.enter_context(mp.get_context("fork").Pool(
+                workers, _init_worker, (pool, seed, str(out), config_obj)))
+            records = procs.imap_unordered(_run_scene, todo)
+        for record in records:
             accepted += len(record["accepted"])
             bar.set_postfix(accepted=accepted)
             bar.update()
-    else:
-        ctx = mp.get_context("fork")
-        with ctx.Pool(workers, _init_worker, (pool, seed, str(out), config_obj)) as procs:
-            for record in procs.imap_unordered(_run_scene, todo):
-                accepted += len(record["accepted"])
-                bar.set_postfix(accepted=accepted)
-                bar.update()
     bar.close()
     elapsed = time.perf_counter() - start
     gso_dir = str(objects) if (Path(objects) / "index.json").exists() else None

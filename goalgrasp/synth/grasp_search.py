@@ -40,6 +40,7 @@ import roma
 import torch
 
 from goalgrasp.body.regions import FINGERS, farthest_point_sampling
+from goalgrasp.body.standing import rotation_between
 from goalgrasp.objects.mesh import PlacedObject, sample_surface
 from goalgrasp.objects.sdf_grid import SDFGrid, box_signed_distance
 from goalgrasp.synth.hand import RightHand
@@ -278,13 +279,6 @@ def _pinch_point(hand: RightHand, flex: torch.Tensor, opposition: torch.Tensor):
     return (thumb + index) / 2, axis / axis.norm()
 
 
-def _rotation_onto(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """(N, 3, 3) smallest rotations taking the unit vector a (3,) to unit vectors b (N, 3)."""
-    axis = torch.linalg.cross(a.expand_as(b), b)
-    sin, cos = axis.norm(dim=-1, keepdim=True), (b * a).sum(-1, keepdim=True)
-    return roma.rotvec_to_rotmat(axis / sin.clamp(min=1e-9) * torch.atan2(sin, cos))
-
-
 def _search_kind(hand, sdf, support, kind, frames, normal, point, depth, approach, cfg):
     count = len(frames)
     dtype = frames.dtype
@@ -295,7 +289,7 @@ def _search_kind(hand, sdf, support, kind, frames, normal, point, depth, approac
         mid, axis = _pinch_point(hand, flex, opposition)
         rolls = cfg.rolls
         angles = torch.arange(count, dtype=dtype) % rolls * (2 * math.pi / rolls)
-        root = roma.rotvec_to_rotmat(normal * angles[:, None]) @ _rotation_onto(axis, -normal)
+        root = roma.rotvec_to_rotmat(normal * angles[:, None]) @ rotation_between(axis, -normal)
         target = point - normal * (depth[:, None] / 2).clamp(max=0.03)
         centre = target - (root @ (mid - hand.palm_centre)[:, None])[..., 0]
         frames = root @ hand.frame.to(dtype)

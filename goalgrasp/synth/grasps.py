@@ -15,7 +15,7 @@ import torch
 
 from goalgrasp.body.base import BodyModel
 from goalgrasp.data.sequence import Sequence
-from goalgrasp.objects import ObjectMesh, ObjectSurface, place_object
+from goalgrasp.objects import ObjectMesh, ObjectSurface, builtin_object, place_object
 from goalgrasp.objects.sdf_grid import PlacedSDF, SDFGrid
 from goalgrasp.synth.gate import grasp_gate
 from goalgrasp.synth.grasp_search import GraspSearchConfig, GraspSearchError, search_hand_grasps
@@ -64,8 +64,6 @@ class ObjectCache:
             if source in self._entries:
                 self._objects[source] = load_pool_object(self._entries[source])
             elif source.startswith("builtin:"):
-                from goalgrasp.objects import builtin_object
-
                 self._objects[source] = builtin_object(source.split(":", 1)[1])
             else:
                 raise ValueError(f"unknown object source {source!r}; pass its pool entry")

@@ -69,7 +69,7 @@ class RightHand:
             raise ValueError(f"no hand spec for body model {body.name!r}; "
                              f"available: {list(HAND_SPECS)}")
         spec = HAND_SPECS[body.name]
-        self.body, self.shape, self.spec = body, shape, spec
+        self.body, self.spec = body, spec
         self.vertex_ids = body.regions.right_hand.to(body.device)
         self.rest = body.rest(shape, vertex_ids=self.vertex_ids)
         dtype, device = body.dtype, body.device
