@@ -79,7 +79,22 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 1)),
                    help="parallel processes (default: one per CPU core)")
-    g.add_argument("--per-scene", type=int, default=2, help="grasps kept per scene")
+    g.add_argument("--per-scene", type=int, default=6,
+                   help="grasps kept per scene (different hand grasps, most natural first)")
+    g.add_argument("--scenes-per-batch", type=int, default=8,
+                   help="scenes whose whole-body poses are solved in one batch")
+    _add_common(g)
+
+    p = sub.add_parser("data", help="convert datasets you have (GRAB) into sequence files")
+    data = p.add_subparsers(dest="data_command", required=True)
+    g = data.add_parser("grab", help="GRAB -> GNet grasp frames or MNet motion segments")
+    g.add_argument("--grab-root", type=Path, required=True,
+                   help="GRAB folder (holds grab/ and tools/)")
+    g.add_argument("--smplx-model", type=Path, default=None,
+                   help="SMPL-X model file or folder with SMPLX_MALE.npz / SMPLX_FEMALE.npz")
+    g.add_argument("--out", type=Path, required=True, help="output folder")
+    g.add_argument("--kind", choices=["gnet", "mnet"], default="gnet")
+    g.add_argument("--stride", type=int, default=1, help="keep every N-th selected GNet frame")
     _add_common(g)
 
     p = sub.add_parser("pose", help="write the default body standing before a placed object")
@@ -201,11 +216,23 @@ class _staging:
             shutil.rmtree(self.tmp, ignore_errors=True)
 
 
+def _cmd_data(args: argparse.Namespace) -> None:
+    from goalgrasp.data.grab import convert_grab
+
+    s = convert_grab(args.grab_root, args.smplx_model, args.out, kind=args.kind,
+                     stride=args.stride, progress=not args.quiet)
+    f = s["files"]
+    sys.stdout.write(f"{sum(f.values())} {args.kind} files from {s['converted']} of "
+                     f"{s['sequences']} GRAB sequences (train {f['train']}, validation "
+                     f"{f['validation']}, test {f['test']}) in {args.out}\n")
+
+
 def _cmd_corpus(args: argparse.Namespace) -> None:
     from goalgrasp.synth.corpus_grasps import run_grasp_corpus
 
     report = run_grasp_corpus(args.objects, args.n, args.out, seed=args.seed,
                               workers=args.workers, per_scene=args.per_scene,
+                              scenes_per_batch=args.scenes_per_batch,
                               progress=not args.quiet)
     rate = report["this_run"]["grasps_per_second"]
     sys.stdout.write(
@@ -215,7 +242,8 @@ def _cmd_corpus(args: argparse.Namespace) -> None:
         + f"); report in {args.out}/report/report.md\n")
 
 
-COMMANDS = {"setup": _cmd_setup, "info": _cmd_info, "pose": _cmd_pose, "corpus": _cmd_corpus}
+COMMANDS = {"setup": _cmd_setup, "info": _cmd_info, "pose": _cmd_pose, "corpus": _cmd_corpus,
+            "data": _cmd_data}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -16,24 +16,25 @@ FAST = GraspSynthConfig(search=GraspSearchConfig(sites=6, rolls=3, keep=3),
 
 def _run(out, n, **kw):
     return run_grasp_corpus("builtin", n, out, seed=5, workers=1, per_scene=1,
-                            progress=False, config=FAST, **kw)
+                            progress=False, config=FAST, scenes_per_batch=2, **kw)
 
 
 def test_corpus_is_resumable_and_deterministic(anny_body, tmp_path):
     first = tmp_path / "a"
-    report = _run(first, 2)
-    assert report["scenes"] == 2
+    report = _run(first, 3)
+    assert report["scenes"] == 3
     assert (first / "report" / "report.md").exists() and (first / "config.json").exists()
     files = sorted((first / "grasps").rglob("*.npz"))
     assert len(files) == report["accepted"]
     for f in files:
         seq = load_sequence(f)
         assert seq.num_frames == 1 and seq.meta["metrics"]["holds"]
-    # Interrupt: scene 1's record vanished (the run was killed before it finished).
+    # Interrupt: scene 1's record vanished (the run was killed before it finished); its
+    # batch (scenes 0 and 1) is solved again and gives the same bytes.
     (first / "scenes" / "scene_000001.json").unlink()
     kept = {f.name: f.read_bytes() for f in files}
     report = _run(first, 3)
-    assert report["scenes"] == 3 and report["this_run"]["new_scenes"] == 2
+    assert report["scenes"] == 3 and report["this_run"]["new_scenes"] == 1
     again = {f.name: f.read_bytes() for f in (first / "grasps").rglob("*.npz")}
     assert all(again[name] == data for name, data in kept.items())  # same bytes: deterministic
     record = json.loads((first / "scenes" / "scene_000001.json").read_text())

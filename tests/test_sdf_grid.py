@@ -54,3 +54,24 @@ def test_box_signed_distance_known_values():
     d = box_signed_distance(points, centre, size)
     expected = torch.tensor([-0.4, 0.2, 0.3, (0.3 ** 2 + 0.3 ** 2) ** 0.5])
     assert torch.allclose(d, expected, atol=1e-6)
+
+
+def test_batch_sdf_measures_each_item_against_its_own_object():
+    from goalgrasp.objects.sdf_grid import BatchSDF, PlacedSDF
+
+    fields = [PlacedSDF(SDFGrid.from_object(builtin_object(name)),
+                        place_object(builtin_object(name), pos, 0.3).pose)
+              for name, pos in (("mug", (0.0, 0.0, 0.7)), ("box", (1.0, 0.0, 0.9)))]
+    owner = torch.tensor([1, 0, 1])
+    points = torch.randn(3, 50, 3, generator=torch.Generator().manual_seed(1)) * 0.1
+    points = (points + torch.tensor([[[1.0, 0.0, 0.95]], [[0.0, 0.0, 0.75]], [[1.0, 0, 0.9]]])
+              ).requires_grad_()
+    batch = BatchSDF(fields, owner)(points)
+    expected = torch.stack([fields[int(k)](points[b]) for b, k in enumerate(owner)])
+    assert torch.equal(batch, expected)
+    batch.sum().backward()
+    assert bool((points.grad.norm(dim=-1) > 0.5).all())              # gradients reach all items
+    import pytest
+
+    with pytest.raises(ValueError, match="owner"):
+        BatchSDF(fields, torch.tensor([0, 2]))

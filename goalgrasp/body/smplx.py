@@ -226,7 +226,8 @@ class SMPLXBody(BodyModel):
         """
         self._check_shape_input(shape)
         s = self.shape_dim
-        offsets = (shape @ self.joint_shapedirs.reshape(s, -1)).reshape(-1, self.num_joints, 3)
+        flat = self.joint_shapedirs.reshape(s, self.num_joints * 3)  # s may be 0
+        offsets = (shape @ flat).reshape(-1, self.num_joints, 3)
         return self.joint_template + offsets
 
     def rest(self, shape: torch.Tensor, vertex_ids: torch.Tensor | None = None) -> RestState:
@@ -250,7 +251,8 @@ class SMPLXBody(BodyModel):
             vertex_ids = vertex_ids.to(self.device)
             template, dirs = template[vertex_ids], dirs[:, vertex_ids]
         s = self.shape_dim
-        vertices = template + (shape @ dirs.reshape(s, -1)).reshape(shape.shape[0], -1, 3)
+        flat = dirs.reshape(s, dirs.shape[1] * 3)  # s may be 0 (a personal template)
+        vertices = template + (shape @ flat).reshape(shape.shape[0], -1, 3)
         return RestState(vertices=vertices, joints=joints, vertex_ids=vertex_ids)
 
     def pose_correctives(self, rotations: torch.Tensor, rest: RestState) -> torch.Tensor:

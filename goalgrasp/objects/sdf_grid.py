@@ -22,7 +22,7 @@ from scipy.spatial import cKDTree
 from goalgrasp.objects.mesh import ObjectMesh, PlacedObject, surface_samples
 from goalgrasp.objects.surface import ObjectSurface
 
-__all__ = ["SDFGrid", "PlacedSDF", "box_signed_distance"]
+__all__ = ["SDFGrid", "PlacedSDF", "BatchSDF", "box_signed_distance"]
 
 
 class SDFGrid(torch.nn.Module):
@@ -116,6 +116,39 @@ class PlacedSDF(torch.nn.Module):
         """Signed distance (..., P) meters at world ``points`` (..., P, 3); negative inside."""
         local = (points.to(self.rotation.dtype) - self.position) @ self.rotation
         return self.grid(local)
+
+    signed_distance = forward
+
+
+class BatchSDF(torch.nn.Module):
+    """Per-item signed distances for a batch whose items see different objects.
+
+    Item ``b`` of a query batch is measured against ``fields[owner[b]]``, so one optimisation
+    can solve poses around several objects at once.
+
+    Args:
+        fields: signed-distance modules (e.g. :class:`PlacedSDF`), one per object.
+        owner: (B,) index into ``fields`` for each batch item.
+    """
+
+    def __init__(self, fields: list[torch.nn.Module], owner: torch.Tensor) -> None:
+        super().__init__()
+        self.fields = torch.nn.ModuleList(fields)
+        owner = torch.as_tensor(owner, dtype=torch.long)
+        if owner.ndim != 1 or (len(owner) and (owner.min() < 0 or owner.max() >= len(fields))):
+            raise ValueError(f"owner must be a (B,) index into {len(fields)} fields")
+        self.groups = [torch.nonzero(owner == k).flatten() for k in range(len(fields))]
+        # Where each item lands in the concatenation of the groups (to undo the grouping).
+        self.register_buffer("inverse", torch.argsort(torch.cat(self.groups)))
+
+    def forward(self, points: torch.Tensor) -> torch.Tensor:
+        """Signed distance (B, P) at ``points`` (B, P, 3), item b against its own object."""
+        if points.ndim != 3 or points.shape[0] != len(self.inverse):
+            raise ValueError(f"points must have shape ({len(self.inverse)}, P, 3), got "
+                             f"{tuple(points.shape)}")
+        parts = [f(points[ids]) for f, ids in zip(self.fields, self.groups, strict=True)
+                 if len(ids)]
+        return torch.cat(parts)[self.inverse]
 
     signed_distance = forward
 

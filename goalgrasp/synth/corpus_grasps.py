@@ -76,40 +76,47 @@ def _init_worker(pool: list[ObjectEntry], seed: int, out: str, config) -> None:
                   cache=ObjectCache(pool), config=config)
 
 
-def _run_scene(index: int) -> dict:
+def _run_chunk(indices: list[int]) -> list[dict]:
+    """Synthesise scenes ``indices`` (one batched solve) and write their files and records."""
     from goalgrasp.data.sequence import save_sequence
-    from goalgrasp.synth.grasps import synthesize_scene
+    from goalgrasp.synth.grasps import synthesize_scenes
 
     start = time.perf_counter()
     body, out = _state["body"], _state["out"]
-    scene = scene_at(_state["pool"], _state["seed"], index, body)
-    result = synthesize_scene(scene, body, _state["cache"], _state["config"])
-    files = []
-    for k, seq in enumerate(result.sequences):
-        path = out / "grasps" / scene.split / f"scene_{index:06d}_{k}.npz"
-        save_sequence(path, seq)
-        files.append(str(path.relative_to(out)))
-    record = {
-        "index": index, "object": scene.object_name, "source": scene.object_source,
-        "split": scene.split, "support_top": scene.support_top, "stature": scene.stature,
-        "candidates": result.candidates,
-        "passed": result.candidates - result.rejected.get("rejected grasps", 0),
-        "accepted": files, "kinds": result.kinds, "metrics": result.metrics,
-        "rejected": dict(result.rejected), "seconds": time.perf_counter() - start,
-    }
-    _atomic_json(out / "scenes" / f"scene_{index:06d}.json", record)
-    return record
+    scenes = [scene_at(_state["pool"], _state["seed"], i, body) for i in indices]
+    results = synthesize_scenes(scenes, body, _state["cache"], _state["config"])
+    seconds = (time.perf_counter() - start) / len(indices)  # the batch's time, shared out
+    records = []
+    for index, scene, result in zip(indices, scenes, results, strict=True):
+        files = []
+        for k, seq in enumerate(result.sequences):
+            path = out / "grasps" / scene.split / f"scene_{index:06d}_{k}.npz"
+            save_sequence(path, seq)
+            files.append(str(path.relative_to(out)))
+        record = {
+            "index": index, "object": scene.object_name, "source": scene.object_source,
+            "split": scene.split, "support_top": scene.support_top, "stature": scene.stature,
+            "candidates": result.candidates,
+            "passed": result.candidates - result.rejected.get("rejected grasps", 0),
+            "accepted": files, "kinds": result.kinds, "metrics": result.metrics,
+            "rejected": dict(result.rejected), "seconds": seconds,
+        }
+        _atomic_json(out / "scenes" / f"scene_{index:06d}.json", record)
+        records.append(record)
+    return records
 
 
 # --- driver --------------------------------------------------------------------------------
 def run_grasp_corpus(
     objects: str, n: int, out: str | os.PathLike, seed: int = 0, workers: int = 1,
-    per_scene: int = 2, progress: bool = True, config=None,
+    per_scene: int = 6, progress: bool = True, config=None, scenes_per_batch: int = 8,
 ) -> dict:
     """Make (or resume) a grasp corpus of ``n`` scenes; returns the report (see module doc).
 
     ``config`` (a :class:`~goalgrasp.synth.grasps.GraspSynthConfig`) overrides the default
-    search and solver settings (tests use a fast one); ``per_scene`` is applied to it.
+    search and solver settings (tests use a fast one); ``per_scene`` is applied to it. Scenes
+    are solved ``scenes_per_batch`` at a time in fixed groups (0..k-1, k..2k-1, ...), so the
+    output does not depend on ``workers`` or on where a run was interrupted.
     """
     import dataclasses
 
@@ -123,9 +130,12 @@ def run_grasp_corpus(
         raise ValueError(f"--n must be at least 1, got {n}")
     if workers < 1:
         raise ValueError(f"--workers must be at least 1, got {workers}")
+    if scenes_per_batch < 1:
+        raise ValueError(f"--scenes-per-batch must be at least 1, got {scenes_per_batch}")
     pool = object_pool(objects)
     out = Path(out)
     config = {"objects": str(objects), "seed": seed, "per_scene": per_scene,
+              "scenes_per_batch": scenes_per_batch,
               "generator": "goalgrasp.synth.grasps/1",
               "settings": json.loads(json.dumps(dataclasses.asdict(config_obj)))}
     try:
@@ -144,6 +154,10 @@ def run_grasp_corpus(
         _atomic_json(config_path, config)
     done = {int(p.stem.split("_")[1]) for p in (out / "scenes").glob("scene_*.json")}
     todo = [i for i in range(n) if i not in done]
+    # A group is redone whole if any of its scenes is missing (same batch, same results).
+    groups = sorted({i // scenes_per_batch for i in todo})
+    chunks = [list(range(g * scenes_per_batch, min(n, (g + 1) * scenes_per_batch)))
+              for g in groups]
     start = time.perf_counter()
     bar = tqdm(total=n, initial=n - len(todo), desc="grasp scenes", unit="scene",
                disable=not progress)
@@ -151,15 +165,18 @@ def run_grasp_corpus(
     with contextlib.ExitStack() as stack:
         if workers == 1:
             _init_worker(pool, seed, str(out), config_obj)
-            records = map(_run_scene, todo)
+            results = map(_run_chunk, chunks)
         else:
             procs = stack.enter_context(mp.get_context("fork").Pool(
                 workers, _init_worker, (pool, seed, str(out), config_obj)))
-            records = procs.imap_unordered(_run_scene, todo)
-        for record in records:
-            accepted += len(record["accepted"])
+            results = procs.imap_unordered(_run_chunk, chunks)
+        for records in results:
+            for record in records:
+                if record["index"] in done:
+                    continue  # redone with its group: counted already
+                accepted += len(record["accepted"])
+                bar.update()
             bar.set_postfix(accepted=accepted)
-            bar.update()
     bar.close()
     elapsed = time.perf_counter() - start
     gso_dir = str(objects) if (Path(objects) / "index.json").exists() else None

@@ -32,7 +32,7 @@ import torch
 from goalgrasp.body.base import BodyModel
 from goalgrasp.body.limits import joint_limits
 from goalgrasp.body.standing import standing_pose
-from goalgrasp.objects.sdf_grid import SDFGrid, box_signed_distance
+from goalgrasp.objects.sdf_grid import box_signed_distance
 
 __all__ = ["WholeBodyConfig", "WholeBodyTarget", "WholeBodyResult", "solve_whole_body"]
 
@@ -135,10 +135,14 @@ def _initial_pose(body: BodyModel, target: WholeBodyTarget, cfg: WholeBodyConfig
 def solve_whole_body(
     body: BodyModel,
     target: WholeBodyTarget,
-    sdf: SDFGrid,
+    sdf: torch.nn.Module,
     config: WholeBodyConfig | None = None,
 ) -> WholeBodyResult:
-    """Solve whole-body poses for a batch of hand grasps of one object (see module docstring)."""
+    """Solve whole-body poses for a batch of hand grasps (see the module docstring).
+
+    ``sdf`` maps world points (B, P, 3) to signed distances (B, P) of the object each item
+    grasps: a ``PlacedSDF`` when all grasp one object, a ``BatchSDF`` when they differ.
+    """
     cfg = config or WholeBodyConfig()
     dtype, device = body.dtype, body.device
     batch = target.shape.shape[0]
@@ -157,7 +161,7 @@ def solve_whole_body(
 
     hand_k = regions.right_hand_sample
     hand_pos = torch.searchsorted(regions.right_hand, hand_k)  # positions in right_hand order
-    com_ids = torch.arange(0, body.num_vertices, max(1, body.num_vertices // 300))
+    com_ids = torch.arange(0, body.num_vertices, max(1, body.num_vertices // 150))
     head = regions.head_pair
     # Every 4th sole vertex keeps each foot flat at a quarter of the cost.
     right_sole, left_sole = regions.right_sole[::4], regions.left_sole[::4]
