@@ -8,5 +8,7 @@ Conventions: right-handed world, +z up, ground z = 0, meters, seconds, radians, 
 __version__ = "0.1.0"
 
 from goalgrasp.body import create_body, standing_pose  # noqa: E402
+from goalgrasp.motion import Motion, load_motion, save_motion  # noqa: E402
 
-__all__ = ["__version__", "create_body", "standing_pose"]
+__all__ = ["__version__", "Motion", "create_body", "load_motion", "save_motion",
+           "standing_pose"]

@@ -84,6 +84,25 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--scenes-per-batch", type=int, default=8,
                    help="scenes whose whole-body poses are solved in one batch")
     _add_common(g)
+    m = corpus.add_parser("motions", help="approach-and-grasp sequences from a grasp corpus")
+    m.add_argument("--grasps", type=Path, required=True,
+                   help="a grasp corpus folder (from `goalgrasp corpus grasps`)")
+    m.add_argument("--n", type=int, required=True, help="number of sequences to make")
+    m.add_argument("--out", type=Path, required=True, help="output folder (resumes if present)")
+    m.add_argument("--seed", type=int, default=0)
+    m.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 1)),
+                   help="parallel processes (default: one per CPU core)")
+    m.add_argument("--gso-dir", default=None, help="GSO folder for gso: objects")
+    _add_common(m)
+    k = corpus.add_parser("make", help="grasps, then sequences: the whole corpus in one go")
+    k.add_argument("--objects", default="builtin",
+                   help="'builtin', a GSO-style folder (index.json) or a folder of mesh files")
+    k.add_argument("--n", type=int, required=True, help="number of sequences to make")
+    k.add_argument("--out", type=Path, required=True, help="output folder (resumes if present)")
+    k.add_argument("--seed", type=int, default=0)
+    k.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 1)),
+                   help="parallel processes (default: one per CPU core)")
+    _add_common(k)
 
     p = sub.add_parser("data", help="convert datasets you have (GRAB) into sequence files")
     data = p.add_subparsers(dest="data_command", required=True)
@@ -96,6 +115,20 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--kind", choices=["gnet", "mnet"], default="gnet")
     g.add_argument("--stride", type=int, default=1, help="keep every N-th selected GNet frame")
     _add_common(g)
+
+    p = sub.add_parser("render", help="render a motion.npz to an mp4 preview")
+    p.add_argument("motion", type=Path, help="a motion.npz")
+    p.add_argument("--out", type=Path, default=None, help="output .mp4 (default: beside MOTION)")
+    p.add_argument("--size", default="640x480", help="WIDTHxHEIGHT in pixels")
+    p.add_argument("--azimuth", type=float, default=-45.0, metavar="DEG",
+                   help="camera direction relative to the body's heading (0: in front)")
+    p.add_argument("--elevation", type=float, default=15.0, metavar="DEG")
+    _add_common(p)
+    p = sub.add_parser("view", help="write a motion's HTML viewer and open it in a browser")
+    p.add_argument("motion", type=Path, help="a motion.npz")
+    p.add_argument("--out", type=Path, default=None, help="output .html (default: beside MOTION)")
+    p.add_argument("--no-open", action="store_true", help="write the file only")
+    _add_common(p)
 
     p = sub.add_parser("pose", help="write the default body standing before a placed object")
     _add_placement(p)
@@ -216,6 +249,36 @@ class _staging:
             shutil.rmtree(self.tmp, ignore_errors=True)
 
 
+def _cmd_render(args: argparse.Namespace) -> None:
+    from goalgrasp.export.video import default_camera, write_video
+    from goalgrasp.motion import load_motion
+
+    try:
+        size = tuple(int(x) for x in args.size.lower().split("x"))
+        if len(size) != 2:
+            raise ValueError
+    except ValueError:
+        raise ValueError(f"--size must be WIDTHxHEIGHT, e.g. 640x480, got {args.size!r}"
+                         ) from None
+    motion = load_motion(args.motion)
+    camera = default_camera(motion, size, args.azimuth, args.elevation)
+    out = write_video(args.out or args.motion.with_suffix(".mp4"), motion, fps=motion.fps,
+                      camera=camera, progress=not args.quiet)
+    sys.stdout.write(f"wrote {out}\n")
+
+
+def _cmd_view(args: argparse.Namespace) -> None:
+    import webbrowser
+
+    from goalgrasp.export.viewer import write_viewer
+    from goalgrasp.motion import load_motion
+
+    out = write_viewer(args.out or args.motion.with_suffix(".html"), load_motion(args.motion))
+    sys.stdout.write(f"wrote {out}\n")
+    if not args.no_open:
+        webbrowser.open(out.resolve().as_uri())
+
+
 def _cmd_data(args: argparse.Namespace) -> None:
     from goalgrasp.data.grab import convert_grab
 
@@ -229,6 +292,27 @@ def _cmd_data(args: argparse.Namespace) -> None:
 
 def _cmd_corpus(args: argparse.Namespace) -> None:
     from goalgrasp.synth.corpus_grasps import run_grasp_corpus
+    from goalgrasp.synth.corpus_motions import run_motion_corpus
+
+    if args.corpus_command in ("motions", "make"):
+        grasps, gso = getattr(args, "grasps", None), getattr(args, "gso_dir", None)
+        if args.corpus_command == "make":
+            # About 3 grasps per scene; each grasp serves a few starts.
+            scenes = max(8, -(-args.n // 4))
+            grasps = args.out / "grasps"
+            run_grasp_corpus(args.objects, scenes, grasps, seed=args.seed,
+                             workers=args.workers, progress=not args.quiet)
+            gso = str(args.objects) if (Path(args.objects) / "index.json").exists() else None
+        report = run_motion_corpus(grasps, args.n, args.out / "sequences"
+                                   if args.corpus_command == "make" else args.out,
+                                   seed=args.seed, workers=args.workers,
+                                   progress=not args.quiet, gso_dir=gso)
+        rate = report["this_run"]["sequences_per_hour"]
+        sys.stdout.write(f"{report['passed']} of {report['sequences']} sequences passed the gate"
+                         f" ({100 * report['pass_rate']:.1f} %"
+                         + (f", {rate:.0f} sequences/hour this run" if rate else "")
+                         + f"); report in {args.out}/report/report.md\n")
+        return
 
     report = run_grasp_corpus(args.objects, args.n, args.out, seed=args.seed,
                               workers=args.workers, per_scene=args.per_scene,
@@ -243,7 +327,7 @@ def _cmd_corpus(args: argparse.Namespace) -> None:
 
 
 COMMANDS = {"setup": _cmd_setup, "info": _cmd_info, "pose": _cmd_pose, "corpus": _cmd_corpus,
-            "data": _cmd_data}
+            "data": _cmd_data, "render": _cmd_render, "view": _cmd_view}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,0 +1,157 @@
+"""Video preview of a motion: frames from the project's CPU renderer, encoded by ffmpeg.
+
+Conventions: z-up world, meters; camera azimuth / elevation in degrees as in
+:mod:`goalgrasp.export.camera`. The default camera is fixed for the whole motion: it frames
+every body vertex of every frame and the object, looking from the front-right of the body's
+heading at the grasp frame (45 degrees to its right, 15 degrees above), so the right hand
+reaching is seen.
+
+Encoding: H.264 (``libx264``, ``yuv420p``, CRF 20; MPEG-4 part 2 if that encoder is missing)
+in an ``.mp4``, through the ffmpeg binary that the PyPI package ``imageio-ffmpeg`` ships, or
+an ``ffmpeg`` on ``PATH``. With neither, the frames are written as PNG files into a folder
+beside ``path`` (``NAME_frames/frame_00000.png``, ...) and a one-line warning says so.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import subprocess
+import warnings
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from goalgrasp.export.camera import Camera, frame_points
+from goalgrasp.export.files import output_path
+from goalgrasp.export.png import save_png
+from goalgrasp.export.render import Ground, MeshItem, render
+from goalgrasp.motion import Motion
+
+__all__ = ["write_video", "render_frames", "default_camera", "find_ffmpeg"]
+
+SKIN, OBJECT = (0.85, 0.66, 0.55), (0.25, 0.45, 0.8)
+
+
+def find_ffmpeg() -> str | None:
+    """Path of an ffmpeg binary (``imageio-ffmpeg``'s, else one on PATH), or None."""
+    try:
+        import imageio_ffmpeg
+
+        return imageio_ffmpeg.get_ffmpeg_exe()
+    except (ImportError, RuntimeError):
+        return shutil.which("ffmpeg")
+
+
+def default_camera(motion: Motion, size: tuple[int, int] = (640, 480),
+                   azimuth_offset_deg: float = -45.0, elevation_deg: float = 15.0,
+                   fov_deg: float = 40.0) -> Camera:
+    """A fixed camera showing the whole motion (every frame's body and the object).
+
+    Args:
+        motion: the motion.
+        size: (width, height) in pixels.
+        azimuth_offset_deg: camera direction relative to the body's heading at the grasp
+            frame, degrees counter-clockwise (0: in front, facing the body; -45: front-right).
+        elevation_deg: degrees above the horizontal.
+        fov_deg: vertical field of view, degrees.
+    """
+    heading = math.degrees(motion.heading(motion.grasp_frame))
+    step = max(1, motion.num_frames // 30)
+    points = np.concatenate([motion.vertices[::step].reshape(-1, 3),
+                             motion.vertices[-1], motion.object_vertices])
+    return frame_points(points, heading + azimuth_offset_deg, elevation_deg, fov_deg=fov_deg,
+                        width=int(size[0]), height=int(size[1]), margin=0.06)
+
+
+def render_frames(motion: Motion, camera: Camera, *, supersample: int = 1,
+                  ground: Ground | None = None) -> Iterator[np.ndarray]:
+    """Yield one (H, W, 3) uint8 image per frame of ``motion`` seen from ``camera``."""
+    ground = Ground() if ground is None else ground
+    obj = MeshItem(motion.object_vertices, motion.object_faces, OBJECT, smooth=False)
+    for t in range(motion.num_frames):
+        body = MeshItem(motion.vertices[t], motion.faces, SKIN, cull_back=True)
+        yield render([body, obj], camera, ground=ground, supersample=supersample)
+
+
+def _encoder(ffmpeg: str) -> list[str]:
+    try:
+        listing = subprocess.run([ffmpeg, "-hide_banner", "-encoders"], capture_output=True,
+                                 text=True, timeout=30).stdout
+    except (OSError, subprocess.SubprocessError):
+        listing = ""
+    if "libx264" in listing:
+        return ["-c:v", "libx264", "-preset", "medium", "-crf", "20"]
+    return ["-c:v", "mpeg4", "-q:v", "3"]
+
+
+def _encode(ffmpeg: str, path: Path, frames: Iterator[np.ndarray], size: tuple[int, int],
+            fps: float) -> None:
+    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix or '.mp4'}")
+    command = [ffmpeg, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
+               "-s", f"{size[0]}x{size[1]}", "-r", f"{fps:g}", "-i", "-", "-an",
+               "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", *_encoder(ffmpeg), "-pix_fmt", "yuv420p",
+               "-movflags", "+faststart", str(tmp)]
+    proc = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
+    try:
+        try:
+            for image in frames:
+                proc.stdin.write(np.ascontiguousarray(image).tobytes())
+            proc.stdin.close()
+        except BrokenPipeError:  # ffmpeg stopped early: its message says why
+            pass
+        error = proc.stderr.read().decode(errors="replace").strip().splitlines()
+        if proc.wait() != 0:
+            raise OSError(f"ffmpeg failed writing {path.name}: "
+                          f"{error[-1] if error else 'exit code ' + str(proc.returncode)}")
+        os.replace(tmp, path)
+    except BaseException:
+        proc.kill()
+        proc.wait()
+        if tmp.exists():
+            tmp.unlink()
+        raise
+
+
+def write_video(path: str | os.PathLike[str], motion: Motion, fps: float = 30.0,
+                size: tuple[int, int] = (640, 480), camera: Camera | None = None, *,
+                supersample: int = 1, progress: bool = True) -> Path:
+    """Render ``motion`` and write it as an mp4 (atomically).
+
+    Args:
+        path: destination ``*.mp4``; its folder must exist.
+        motion: the motion.
+        fps: playback frame rate (the motion's frames are not resampled).
+        size: (width, height) in pixels; odd sizes are padded by one pixel for H.264.
+        camera: the view; None uses :func:`default_camera` (its size is then ``size``;
+            a given camera's own width and height win).
+        supersample: anti-aliasing factor of the renderer (1-4; 2 is four times slower).
+        progress: show a tqdm progress bar on stderr.
+    Returns:
+        The mp4 path, or the PNG frames folder when no ffmpeg is found.
+    """
+    path = output_path(path)
+    if not (fps > 0 and math.isfinite(fps)):
+        raise ValueError(f"fps must be a positive number, got {fps}.")
+    if len(size) != 2 or min(int(s) for s in size) < 2:
+        raise ValueError(f"size must be (width, height) of at least 2 pixels, got {size}.")
+    motion.validate()
+    camera = default_camera(motion, size) if camera is None else camera
+    frames = render_frames(motion, camera, supersample=supersample)
+    frames = tqdm(frames, total=motion.num_frames, desc="rendering", unit="frame",
+                  disable=not progress, leave=False)
+    ffmpeg = find_ffmpeg()
+    if ffmpeg is not None:
+        _encode(ffmpeg, path, frames, (camera.width, camera.height), fps)
+        return path
+    folder = path.with_name(f"{path.stem}_frames")
+    warnings.warn(f"no ffmpeg found (pip install imageio-ffmpeg): writing PNG frames to "
+                  f"{folder} instead of {path.name}", UserWarning, stacklevel=2)
+    folder.mkdir(exist_ok=True)
+    for t, image in enumerate(frames):
+        save_png(folder / f"frame_{t:05d}.png", image)
+    return folder

@@ -1,0 +1,279 @@
+"""``goalgrasp corpus motions`` / ``corpus make``: approach-and-grasp sequences, resumable.
+
+Layout of ``--out``:
+
+    config.json                            the run's settings (a resumed run must match them)
+    motions/{train,validation}/seq_IIIIII.npz   accepted sequences (goalgrasp.data.Sequence)
+    records/seq_IIIIII.json                one record per finished sequence (written last: its
+                                           "done" marker; a resumed run skips it)
+    report/report.json, report.md, *.png   the summary, the realism figures, pictures
+
+Sequence ``i`` takes the goal grasp ``order[i % G]`` of the grasp corpus (G grasps in a
+seeded order) and a start drawn from ``(seed, i)`` alone, so the output does not depend on
+``--workers`` nor on interruptions. ``corpus make`` first makes the grasp corpus in
+``OUT/grasps`` (``corpus grasps``), then the sequences from it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import multiprocessing as mp
+import os
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from goalgrasp.synth.corpus_grasps import _atomic_json, _summary
+
+__all__ = ["run_motion_corpus", "grasp_files", "write_motion_report"]
+
+
+def grasp_files(grasps: str | os.PathLike) -> list[Path]:
+    """The grasp corpus's accepted grasps (sorted), or a one-line error."""
+    root = Path(grasps)
+    files = sorted((root / "grasps").glob("*/*.npz")) if (root / "grasps").is_dir() else []
+    if not files:
+        raise ValueError(f"no grasps under {root}/grasps; make them with `goalgrasp corpus "
+                         "grasps --out DIR` and pass that DIR as --grasps")
+    return files
+
+
+_state: dict[str, Any] = {}
+
+
+def _init_worker(files: list[str], order: list[int], seed: int, out: str, config,
+                 gso_dir: str | None) -> None:
+    import torch
+
+    from goalgrasp.body import create_body
+
+    torch.set_num_threads(1)  # one core per worker
+    _state.update(files=files, order=order, seed=seed, out=Path(out), config=config,
+                  body=create_body("anny"), objects={}, gso_dir=gso_dir)
+
+
+def _run_one(index: int) -> dict:
+    from goalgrasp.data.sequence import load_sequence, resolve_object, save_sequence
+    from goalgrasp.synth.motions import sample_start, synthesize_motion
+
+    start_t = time.perf_counter()
+    files, order = _state["files"], _state["order"]
+    goal_file = files[order[index % len(order)]]
+    goal = load_sequence(goal_file)
+    objects = _state["objects"]
+    if goal.object_source not in objects:
+        objects[goal.object_source] = resolve_object(goal, gso_dir=_state["gso_dir"])
+    rng = np.random.default_rng([_state["seed"], index])
+    cfg = _state["config"]
+    start = sample_start(goal, rng, cfg)
+    result = synthesize_motion(_state["body"], goal, start, objects[goal.object_source], rng,
+                               cfg)
+    out = _state["out"]
+    path = None
+    if result.passed:
+        seq = result.sequence
+        seq.meta["goal_file"] = Path(goal_file).name
+        path = out / "motions" / seq.split / f"seq_{index:06d}.npz"
+        save_sequence(path, seq)
+    record = {"index": index, "goal": Path(goal_file).name, "object": goal.object_name,
+              "split": goal.split, "passed": result.passed, "reasons": result.reasons,
+              "metrics": result.metrics, "file": str(path.relative_to(out)) if path else None,
+              "seconds": time.perf_counter() - start_t}
+    _atomic_json(out / "records" / f"seq_{index:06d}.json", record)
+    return record
+
+
+def run_motion_corpus(
+    grasps: str | os.PathLike, n: int, out: str | os.PathLike, seed: int = 0,
+    workers: int = 1, progress: bool = True, config=None, gso_dir: str | None = None,
+    report: bool = True,
+) -> dict:
+    """Make (or resume) ``n`` sequences from the grasp corpus ``grasps``; returns the report.
+
+    ``config`` (a :class:`~goalgrasp.synth.motions.MotionConfig`) overrides the defaults.
+    """
+    import dataclasses
+
+    from tqdm import tqdm
+
+    from goalgrasp.synth.motions import MOTION_GENERATOR, MotionConfig
+
+    if n < 1:
+        raise ValueError(f"--n must be at least 1, got {n}")
+    if workers < 1:
+        raise ValueError(f"--workers must be at least 1, got {workers}")
+    cfg = config or MotionConfig()
+    files = grasp_files(grasps)
+    order = np.random.default_rng(seed).permutation(len(files)).tolist()
+    out = Path(out)
+    settings = {"grasps": str(Path(grasps).resolve()), "grasp_count": len(files), "seed": seed,
+                "generator": MOTION_GENERATOR,
+                "settings": json.loads(json.dumps(dataclasses.asdict(cfg)))}
+    try:
+        for sub in ("motions/train", "motions/validation", "records", "report"):
+            (out / sub).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OSError(f"cannot write to output folder {out}: {exc.strerror}; choose another --out"
+                      ) from None
+    config_path = out / "config.json"
+    if config_path.exists():
+        if json.loads(config_path.read_text()) != settings:
+            raise ValueError(f"{out} holds sequences made with other settings or grasps; use "
+                             "the same --grasps/--seed to resume it, or another --out")
+    else:
+        _atomic_json(config_path, settings)
+    done = {int(p.stem.split("_")[1]) for p in (out / "records").glob("seq_*.json")}
+    todo = [i for i in range(n) if i not in done]
+    started = time.perf_counter()
+    bar = tqdm(total=n, initial=n - len(todo), desc="sequences", unit="seq",
+               disable=not progress)
+    accepted = 0
+    args = ([str(f) for f in files], order, seed, str(out), cfg, gso_dir)
+    with contextlib.ExitStack() as stack:
+        if workers == 1:
+            _init_worker(*args)
+            records = map(_run_one, todo)
+        else:
+            procs = stack.enter_context(mp.get_context("fork").Pool(workers, _init_worker,
+                                                                     args))
+            records = procs.imap_unordered(_run_one, todo)
+        for record in records:
+            accepted += bool(record["passed"])
+            bar.set_postfix(accepted=accepted)
+            bar.update()
+    bar.close()
+    elapsed = time.perf_counter() - started
+    return write_motion_report(out, n, elapsed, len(todo), workers, gso_dir=gso_dir,
+                               pictures=report)
+
+
+def write_motion_report(out: Path, n: int, elapsed: float = 0.0, new: int = 0,
+                        workers: int = 1, gso_dir: str | None = None,
+                        pictures: bool = True) -> dict:
+    """Summarise the records under ``out``: gate pass rates, metrics, realism figures."""
+    out = Path(out)
+    records = [json.loads(p.read_text()) for p in sorted((out / "records").glob("seq_*.json"))
+               if int(p.stem.split("_")[1]) < n]
+    reasons: Counter = Counter()
+    figures: dict[str, list[float]] = {}
+    splits: Counter = Counter()
+    for r in records:
+        reasons.update(r["reasons"])
+        if r["passed"]:
+            splits[r["split"]] += 1
+        for k, v in r["metrics"].items():
+            if isinstance(v, int | float) and not isinstance(v, bool):
+                figures.setdefault(k, []).append(float(v))
+    passed = sum(r["passed"] for r in records)
+    report = {
+        "sequences": len(records), "passed": passed,
+        "pass_rate": passed / len(records) if records else 0.0,
+        "accepted_per_split": dict(splits), "rejections": dict(reasons),
+        "metrics": {k: _summary(v) for k, v in sorted(figures.items())},
+        "worker_seconds_per_sequence": (sum(r["seconds"] for r in records) / len(records)
+                                        if records else None),
+        "this_run": {"new": new, "seconds": elapsed, "workers": workers,
+                     "sequences_per_hour": 3600 * new / elapsed if new and elapsed else None},
+    }
+    realism = _realism(out, records)
+    if realism:
+        report["realism"] = realism
+    _atomic_json(out / "report" / "report.json", report)
+    (out / "report" / "report.md").write_text(_markdown(report))
+    if pictures:
+        shown = [r for r in records if r["passed"]][:3]
+        if shown:
+            _pictures(out, shown, gso_dir)
+    return report
+
+
+def _realism(out: Path, records: list[dict], limit: int = 200) -> dict:
+    """Gait and reach figures of (up to ``limit``) accepted sequences, and of the CMU clips
+    when they are found, measured with the same code (goalgrasp.evaluate.gait)."""
+    try:
+        from goalgrasp.evaluate.gait import sequence_gait
+    except ImportError:
+        return {}
+    from goalgrasp.data.sequence import load_sequence
+
+    files = [out / r["file"] for r in records if r["passed"]][:limit]
+    if not files:
+        return {}
+    rows = [sequence_gait(load_sequence(f)) for f in files]
+    keys = sorted({k for r in rows for k, v in r.items() if isinstance(v, int | float)})
+    corpus = {k: _summary([r[k] for r in rows if isinstance(r.get(k), int | float)
+                           and np.isfinite(r[k])]) for k in keys}
+    result = {"corpus": corpus, "measured_sequences": len(rows)}
+    try:
+        from goalgrasp.evaluate.gait import cmu_reference
+
+        cmu_dir = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "mocap" / "cmu"
+        cmu_dir = Path(os.environ.get("GOALGRASP_CMU_DIR", cmu_dir))
+        if cmu_dir.is_dir():
+            result["cmu"] = cmu_reference(cmu_dir)
+    except (ImportError, ValueError, OSError):
+        pass
+    return result
+
+
+def _markdown(rep: dict) -> str:
+    lines = ["# Motion corpus report", "",
+             f"- sequences: {rep['sequences']}, passed the gate: {rep['passed']} "
+             f"({100 * rep['pass_rate']:.1f} %), per split: {rep['accepted_per_split']}", "",
+             "## Rejections (a sequence may fail several checks)", "", "| reason | count |",
+             "| --- | --- |"]
+    lines += [f"| {k} | {v} |" for k, v in sorted(rep["rejections"].items(), key=lambda x: -x[1])]
+    lines += ["", "## Metrics (all sequences)", "", "| metric | median | p10 | p90 | max |",
+              "| --- | --- | --- | --- | --- |"]
+    for k, s in rep["metrics"].items():
+        if s:
+            lines.append(f"| {k} | {s['median']:.3g} | {s['p10']:.3g} | {s['p90']:.3g} | "
+                         f"{s['max']:.3g} |")
+    if "realism" in rep:
+        lines += ["", "## Realism: corpus vs real mocap (same code)", "",
+                  "```", json.dumps(rep["realism"], indent=1)[:6000], "```"]
+    lines += ["", "![sequences](sequences.png)", ""]
+    return "\n".join(lines)
+
+
+def _pictures(out: Path, shown: list[dict], gso_dir: str | None) -> None:
+    """Eight frames of each shown sequence from the side, in one grid."""
+    import torch
+
+    from goalgrasp.body import create_body
+    from goalgrasp.data.sequence import load_sequence, resolve_object
+    from goalgrasp.export import (
+        Ground,
+        MeshItem,
+        box_item,
+        frame_points,
+        image_grid,
+        render,
+        save_png,
+    )
+    from goalgrasp.objects import place_object
+
+    body = create_body("anny")
+    images = []
+    for record in shown:
+        seq = load_sequence(out / record["file"])
+        obj = resolve_object(seq, gso_dir=gso_dir)
+        pose = seq.object_pose[-1]
+        placed = place_object(obj, pose[:3, 3], float(np.arctan2(pose[1, 0], pose[0, 0])))
+        with torch.no_grad():
+            v = body(torch.as_tensor(seq.rotations), torch.as_tensor(seq.translation),
+                     torch.as_tensor(seq.shape)[None]).vertices.numpy()
+        travel = seq.translation[-1, :2] - seq.translation[0, :2]
+        side = float(np.degrees(np.arctan2(travel[1], travel[0]))) - 90  # the body's right
+        camera = frame_points(np.concatenate([v[0], v[-1], placed.vertices]), side, 10,
+                              width=320, height=260, margin=0.12)
+        for k in np.linspace(0, len(v) - 1, 6).round().astype(int):
+            items = [MeshItem(v[k], body.faces.numpy(), (0.78, 0.66, 0.56), cull_back=True),
+                     MeshItem(placed.vertices, placed.faces, (0.3, 0.5, 0.9)),
+                     box_item(seq.support["centre"], seq.support["size"])]
+            images.append(render(items, camera, ground=Ground()))
+    save_png(out / "report" / "sequences.png", image_grid(images, 6))

@@ -1,0 +1,119 @@
+"""The approach-and-grasp sequences: the plan, planted feet, the ending, the corpus command."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from goalgrasp.data import load_sequence, save_sequence
+from goalgrasp.synth.walk_plan import PlanConfig, plan_motion, reach_profile
+
+
+@pytest.fixture(scope="module")
+def goal_grasp(anny_body):
+    """One accepted whole-body grasp of a built-in object (the grasp corpus's code)."""
+    from goalgrasp.synth.grasp_search import GraspSearchConfig
+    from goalgrasp.synth.grasps import GraspSynthConfig, ObjectCache, synthesize_scene
+    from goalgrasp.synth.scenes import builtin_pool, scene_at
+
+    pool = builtin_pool()
+    cache = ObjectCache(pool)
+    cfg = GraspSynthConfig(search=GraspSearchConfig(sites=6, rolls=3, keep=3), per_scene=1)
+    for index in (2, 0, 5, 4):
+        result = synthesize_scene(scene_at(pool, 3, index, anny_body), anny_body, cache, cfg)
+        if result.sequences:
+            return result.sequences[0]
+    pytest.fail("no grasp accepted in the fixture's scenes")
+
+
+def _feet(x):
+    """Standing footprints (2, 3) around (x, 0) facing +x, 20 cm apart."""
+    return np.array([[x, 0.1, 0.0], [x, -0.1, 0.0]])
+
+
+def test_plan_steps_grow_with_distance_and_stance_feet_stay_put():
+    counts = []
+    for dist in (0.3, 1.0, 2.0, 3.0):
+        plan = plan_motion(_feet(0.0), _feet(dist), np.array([0, 0, 0.95]),
+                           np.array([dist, 0, 0.95]), 0.0, 0.0, 1.75, 0.5,
+                           np.random.default_rng(0), PlanConfig())
+        counts.append(len(plan.footfalls))
+        for f in (0, 1):
+            planted = plan.stance[f]
+            moves = np.linalg.norm(np.diff(plan.foot_xy[f], axis=0), axis=1)
+            assert moves[planted[1:] & planted[:-1]].max(initial=0) < 1e-9
+            assert plan.foot_lift[f][planted].max(initial=0) == 0
+        assert np.allclose(plan.foot_xy[:, -1], _feet(dist)[:, :2])       # ends on the goal
+        assert 0.0 < plan.reach_start < plan.frames - 1
+    assert counts == sorted(counts) and counts[-1] >= counts[0] + 3
+
+
+def test_reach_profile_is_bell_shaped_with_an_early_peak():
+    u = np.linspace(0, 1, 1001)
+    s = reach_profile(u, 0.4)
+    assert s[0] == 0 and abs(s[-1] - 1) < 1e-12 and np.all(np.diff(s) >= 0)
+    assert abs(u[np.argmax(np.gradient(s, u))] - 0.4) < 0.01
+
+
+def test_sequence_walks_planted_and_ends_at_the_goal(anny_body, goal_grasp):
+    from goalgrasp.data import resolve_object
+    from goalgrasp.evaluate.metrics import foot_sliding
+    from goalgrasp.synth.motions import sample_start, synthesize_motion
+
+    obj = resolve_object(goal_grasp)
+    rng = np.random.default_rng(1)
+    near = synthesize_motion(anny_body, goal_grasp, sample_start(goal_grasp, rng, distance=1.0),
+                             obj, rng)
+    start = sample_start(goal_grasp, rng, distance=2.5)
+    far = synthesize_motion(anny_body, goal_grasp, start, obj, rng)
+    assert far.metrics["steps"] > near.metrics["steps"]
+    seq = far.sequence
+    assert far.passed, far.reasons
+    g = goal_grasp.grasp_frame
+    assert seq.grasp_frame == seq.num_frames - 1
+    assert np.array_equal(seq.rotations[-1], goal_grasp.rotations[g])     # ends exactly there
+    assert np.array_equal(seq.translation[-1], goal_grasp.translation[g])
+    assert np.linalg.norm(seq.translation[0, :2] - start.position) < 0.05
+    with torch.no_grad():
+        v = anny_body(torch.as_tensor(seq.rotations), torch.as_tensor(seq.translation),
+                      torch.as_tensor(seq.shape)[None]).vertices
+    assert foot_sliding(v) <= 2.0
+    # A foot on the ground stays put: inside each run of frames where its sole is down
+    # (within 3 mm; not at the landing or lift-off frame), its least-moving vertex moves under 3 mm.
+    for sole in (anny_body.regions.left_sole, anny_body.regions.right_sole):
+        s = v[:, sole]
+        down = s[..., 2].min(dim=1).values < 0.003
+        inside = down[:-3] & down[1:-2] & down[2:-1] & down[3:]          # steps t+1 -> t+2
+        step = (s[2:-1] - s[1:-2]).norm(dim=-1).min(dim=1).values
+        assert int(inside.sum()) > 10
+        assert float(step[inside].max()) < 0.003
+
+
+def test_motion_corpus_resumes_and_is_deterministic(anny_body, goal_grasp, tmp_path):
+    from goalgrasp.synth.corpus_motions import run_motion_corpus
+    from goalgrasp.synth.motions import MotionConfig
+
+    grasps = tmp_path / "grasps"
+    (grasps / "grasps" / "train").mkdir(parents=True)
+    save_sequence(grasps / "grasps" / "train" / "scene_000000_0.npz", goal_grasp)
+    cfg = MotionConfig()
+    cfg.solve.iterations = 60
+    cfg.distance = (0.6, 1.2)
+    out = tmp_path / "motions"
+    report = run_motion_corpus(grasps, 2, out, seed=3, progress=False, config=cfg, report=False)
+    assert report["sequences"] == 2
+    record = json.loads((out / "records" / "seq_000001.json").read_text())
+    (out / "records" / "seq_000001.json").unlink()                    # killed mid-sequence
+    files = {p.name: p.read_bytes() for p in (out / "motions").rglob("*.npz")}
+    report = run_motion_corpus(grasps, 2, out, seed=3, progress=False, config=cfg, report=False)
+    assert report["this_run"]["new"] == 1
+    again = json.loads((out / "records" / "seq_000001.json").read_text())
+    assert again["metrics"] == record["metrics"]
+    assert {p.name: p.read_bytes() for p in (out / "motions").rglob("*.npz")} == files
+    for p in (out / "motions").rglob("*.npz"):
+        assert load_sequence(p).grasp_frame == load_sequence(p).num_frames - 1
+    with pytest.raises(ValueError, match="other settings"):
+        run_motion_corpus(grasps, 2, out, seed=4, progress=False, config=cfg, report=False)
+    with pytest.raises(ValueError, match="no grasps"):
+        run_motion_corpus(tmp_path / "nothing", 2, out, progress=False)
