@@ -104,6 +104,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="parallel processes (default: one per CPU core)")
     _add_common(k)
 
+    p = sub.add_parser("train", help="train the networks (resumable; torchrun for DDP)")
+    train = p.add_subparsers(dest="train_command", required=True)
+    g = train.add_parser("gnet", help="GNet on a folder of grasp sequences")
+    from goalgrasp.train.gnet import add_gnet_arguments
+
+    add_gnet_arguments(g)  # defines --quiet itself
+    g.set_defaults(verbose=False)
+
     p = sub.add_parser("data", help="convert datasets you have (GRAB) into sequence files")
     data = p.add_subparsers(dest="data_command", required=True)
     g = data.add_parser("grab", help="GRAB -> GNet grasp frames or MNet motion segments")
@@ -279,6 +287,12 @@ def _cmd_view(args: argparse.Namespace) -> None:
         webbrowser.open(out.resolve().as_uri())
 
 
+def _cmd_train(args: argparse.Namespace) -> int:
+    from goalgrasp.train.gnet import run_from_args
+
+    return run_from_args(args)
+
+
 def _cmd_data(args: argparse.Namespace) -> None:
     from goalgrasp.data.grab import convert_grab
 
@@ -327,18 +341,17 @@ def _cmd_corpus(args: argparse.Namespace) -> None:
 
 
 COMMANDS = {"setup": _cmd_setup, "info": _cmd_info, "pose": _cmd_pose, "corpus": _cmd_corpus,
-            "data": _cmd_data, "render": _cmd_render, "view": _cmd_view}
+            "data": _cmd_data, "render": _cmd_render, "view": _cmd_view, "train": _cmd_train}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     _configure_logging(args.quiet, args.verbose)
     try:
-        COMMANDS[args.command](args)
+        return COMMANDS[args.command](args) or 0
     except (ValueError, FileNotFoundError, OSError) as exc:
         sys.stderr.write(f"goalgrasp: error: {exc}\n")
         return 2
-    return 0
 
 
 if __name__ == "__main__":

@@ -1,0 +1,547 @@
+"""GNet's training set: per-grasp features precomputed once into shards, streamed back.
+
+Source: sequence files (``DIR/**/*.npz``, :mod:`goalgrasp.data.sequence`): the T = 1 grasps
+of ``goalgrasp corpus grasps`` or any sequence, of which the ``grasp_frame`` is used. The split
+is the sequence's ``split`` field (train / validation / test, by object).
+
+**Approach frame** (our addition to the paper). Each grasp is expressed in a frame with the
+object centre (bounding-box centre, :attr:`~goalgrasp.objects.mesh.PlacedObject.centre`) at
+x = y = 0, its height kept, rotated about +z so that the horizontal direction from the body's
+root (at the grasp frame) to the object centre is +x. GRAB's people always come from one side
+of the table; our corpus approaches from random directions, and GNet has no other input that
+says where the person comes from, so without this frame it would have to average over all
+directions. At inference the approach direction is the start-to-object direction, which the
+user knows (:mod:`goalgrasp.goal_grasp`). The frame uses the conventions of
+:func:`goalgrasp.features.body_frame`: axes ``R`` (columns, world coordinates) and ``origin``,
+``world = R @ local + origin``; ``R = Rz(yaw)`` with ``yaw`` the approach direction's angle
+from world +x, ``origin = (c_x, c_y, 0)``.
+
+Per grasp (all in the approach frame, meters, float32): ``rotations`` (J, 3, 3),
+``translation`` (3,), ``shape`` (S,), ``object_translation`` (3,) the object centre,
+``object_pose`` (4, 4) object-to-frame, ``bps`` (K,) BPS distances of the object
+(:class:`~goalgrasp.objects.BPSBasis` at the centre, on surface samples), ``body_vertices``
+(400, 3) body-sample vertices, ``body_offsets`` (400, 3) and ``hand_offsets`` (99, 3) from the
+body-sample / right-hand-sample vertices to the nearest point of the object surface (exact,
+:class:`~goalgrasp.objects.ObjectSurface`: the quantity refinement measures),
+``head_direction`` (3,), ``approach_yaw`` () and ``origin`` (3,) (the frame in the world).
+Only the needed vertices are skinned (``body.rest(shape, vertex_ids)``).
+
+Layout of a features folder: ``index.json`` (settings, sources with size and mtime, shards),
+``bps.pt`` (the basis), ``SPLIT_NNNNN.pt`` shards of up to ``shard_size`` grasps. A rebuild is
+incremental: new sequence files go into new shards; changed settings, a different body model,
+or a changed or removed source rebuild everything.
+"""
+
+from __future__ import annotations
+
+import bisect
+import dataclasses
+import hashlib
+import json
+import logging
+import math
+import os
+import warnings
+from collections import OrderedDict
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from goalgrasp.body import BodyModel
+from goalgrasp.data.sequence import GSO_DIR_ENV, Sequence, load_sequence, resolve_object
+from goalgrasp.features import (
+    head_direction,
+    points_to_frame,
+    pose_to_frame,
+)
+from goalgrasp.objects import BPSBasis, ObjectMesh, ObjectSurface, sample_surface
+
+__all__ = [
+    "FEATURES_VERSION",
+    "GNetFeatureConfig",
+    "GNetShardDataset",
+    "GraspObject",
+    "ShardSampler",
+    "approach_frame",
+    "build_gnet_features",
+    "find_gso_dir",
+    "grasp_features",
+    "hand_sample_positions",
+    "object_centre_local",
+    "regions_digest",
+]
+
+logger = logging.getLogger(__name__)
+
+FEATURES_VERSION = 1
+_TENSOR_KEYS = ("rotations", "translation", "shape", "object_translation", "object_pose", "bps",
+                "body_vertices", "body_offsets", "hand_offsets", "head_direction",
+                "approach_yaw", "origin")
+
+
+@dataclass
+class GNetFeatureConfig:
+    """Settings of the precomputed features (a change rebuilds the shards)."""
+
+    bps_points: int = 1024
+    """Basis points of the object BPS."""
+    bps_radius: float = 0.15
+    """Radius of the BPS ball, meters."""
+    bps_seed: int = 0
+    """Seed of the basis draw."""
+    bps_surface_samples: int = 4096
+    """Object surface samples the BPS distances are measured to."""
+    shard_size: int = 256
+    """Grasps per shard file."""
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+# --- the approach frame -----------------------------------------------------------------------
+def approach_frame(
+    object_centre: torch.Tensor, direction: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The approach frame (module docstring) of objects approached along ``direction``.
+
+    Args:
+        object_centre: (B, 3) world object centres, meters.
+        direction: (B, 2) horizontal world directions from the person towards the object (any
+            length > 0; e.g. ``centre_xy - start_xy``).
+    Returns:
+        ``(R, origin, yaw)``: R (B, 3, 3) = Rz(yaw) (frame axes as columns), origin (B, 3) =
+        (c_x, c_y, 0) meters, yaw (B,) radians.
+    """
+    if direction.dim() != 2 or direction.shape[1] != 2 or object_centre.shape != (
+            direction.shape[0], 3):
+        raise ValueError(f"object_centre and direction must have shapes (B, 3) and (B, 2), got "
+                         f"{tuple(object_centre.shape)} and {tuple(direction.shape)}.")
+    if bool((direction.norm(dim=1) < 1e-9).any()):
+        raise ValueError("an approach direction has zero length; pass a start position away "
+                         "from the object (or a non-zero direction).")
+    yaw = torch.atan2(direction[:, 1], direction[:, 0])
+    c, s = torch.cos(yaw), torch.sin(yaw)
+    zero, one = torch.zeros_like(c), torch.ones_like(c)
+    R = torch.stack([torch.stack([c, -s, zero], -1), torch.stack([s, c, zero], -1),
+                     torch.stack([zero, zero, one], -1)], dim=-2)
+    origin = torch.cat([object_centre[:, :2], torch.zeros_like(object_centre[:, :1])], dim=1)
+    return R, origin, yaw
+
+
+def object_centre_local(obj: ObjectMesh) -> np.ndarray:
+    """(3,) the bounding-box centre of ``obj`` in its canonical frame, meters."""
+    lo, hi = obj.vertices.min(0), obj.vertices.max(0)
+    return ((lo + hi) / 2.0).astype(np.float64)
+
+
+def regions_digest(body: BodyModel) -> str:
+    """Short hash of the body's vertex regions (stored with features and checkpoints)."""
+    text = json.dumps(body.regions.to_dict(), sort_keys=True).encode()
+    return hashlib.sha256(text).hexdigest()[:16]
+
+
+# --- features of a batch of grasps ------------------------------------------------------------
+class GraspObject:
+    """What the features need of one object, computed once (canonical frame).
+
+    Attributes: ``mesh``, ``surface`` (its :class:`ObjectSurface`), ``samples`` (N, 3) surface
+    samples for the BPS (seed 0), ``centre`` (3,) bounding-box centre, meters.
+
+    Args:
+        obj: the object.
+        n_samples: BPS surface samples (``GNetFeatureConfig.bps_surface_samples``).
+    """
+
+    def __init__(self, obj: ObjectMesh, n_samples: int = 4096) -> None:
+        self.mesh = obj
+        self.surface = ObjectSurface.from_object(obj)
+        self.samples = torch.as_tensor(sample_surface(obj, n_samples, seed=0)[0])
+        self.centre = torch.as_tensor(object_centre_local(obj), dtype=torch.float32)
+
+
+def _nearest_offsets(data: GraspObject, points: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
+    """(B, P, 3) vectors from ``points`` (B, P, 3, frame) to the nearest surface point of the
+    object posed by ``pose`` (B, 4, 4, object-to-frame)."""
+    rot, trans = pose[:, :3, :3], pose[:, :3, 3]
+    local = (points - trans[:, None]) @ rot
+    near = data.surface.nearest(local).points
+    return (near - local) @ rot.transpose(1, 2)
+
+
+@torch.no_grad()
+def grasp_features(
+    body: BodyModel,
+    sequences: list[Sequence],
+    objects: list[GraspObject],
+    bps: BPSBasis,
+) -> dict[str, torch.Tensor]:
+    """Features of grasps (module docstring), batched; one body-model call for the batch.
+
+    Args:
+        body: the body backend the sequences were made for.
+        sequences: B sequences (their ``grasp_frame`` is used).
+        objects: B per-object caches (the same object may repeat).
+        bps: the BPS basis.
+    Returns:
+        name -> (B, ...) float32 tensors, keys :data:`_TENSOR_KEYS`.
+    """
+    g = [s.grasp_frame for s in sequences]
+    rot = torch.as_tensor(np.stack([s.rotations[i] for s, i in zip(sequences, g, strict=True)]))
+    trans = torch.as_tensor(np.stack([s.translation[i] for s, i in zip(sequences, g,
+                                                                         strict=True)]))
+    shape = torch.as_tensor(np.stack([s.shape for s in sequences]))
+    opose = torch.as_tensor(np.stack([s.object_pose[i] for s, i in zip(sequences, g,
+                                                                         strict=True)]))
+    centre_local = torch.stack([o.centre for o in objects])
+    centre = (opose[:, :3, :3] @ centre_local[..., None])[..., 0] + opose[:, :3, 3]
+    R, origin, yaw = approach_frame(centre, (centre - trans)[:, :2])
+    root, trans_f = pose_to_frame(rot[:, 0], trans, R, origin)
+    rot = rot.clone()
+    rot[:, 0] = root
+    opose_f = opose.clone()
+    opose_f[:, :3, :3] = R.transpose(1, 2) @ opose[:, :3, :3]
+    opose_f[:, :3, 3] = points_to_frame(opose[:, :3, 3], R, origin)
+    centre_f = points_to_frame(centre, R, origin)
+
+    regions = body.regions
+    n_body = len(regions.body_sample)
+    ids = torch.cat([regions.body_sample, regions.head_pair])
+    rest = body.rest(shape.to(body.dtype), ids)
+    verts = body.pose(rest, rot.to(body.dtype), trans_f.to(body.dtype)).vertices.float()
+    body_v = verts[:, :n_body]
+    head = head_direction(verts[:, n_body:], torch.tensor([0, 1]))
+    hand_pos = hand_sample_positions(body)
+
+    body_off = torch.empty_like(body_v)
+    samples = torch.empty(len(sequences), objects[0].samples.shape[0], 3)
+    by_object: dict[int, list[int]] = {}
+    for i, o in enumerate(objects):
+        by_object.setdefault(id(o), []).append(i)
+    for rows in by_object.values():
+        data = objects[rows[0]]
+        sel = torch.tensor(rows)
+        body_off[sel] = _nearest_offsets(data, body_v[sel], opose_f[sel])
+        pts = data.samples[None] @ opose_f[sel, :3, :3].transpose(1, 2) + opose_f[sel, None, :3, 3]
+        samples[sel] = pts
+    return {
+        "rotations": rot.float(),
+        "translation": trans_f.float(),
+        "shape": shape.float(),
+        "object_translation": centre_f.float(),
+        "object_pose": opose_f.float(),
+        "bps": bps.encode_distances(samples, centre_f).float(),
+        "body_vertices": body_v,
+        "body_offsets": body_off,
+        "hand_offsets": body_off[:, hand_pos],
+        "head_direction": head,
+        "approach_yaw": yaw.float(),
+        "origin": origin.float(),
+    }
+
+
+def hand_sample_positions(body: BodyModel) -> torch.Tensor:
+    """Positions of ``right_hand_sample`` within ``body_sample`` (the sample contains it)."""
+    sample, hand = body.regions.body_sample, body.regions.right_hand_sample
+    where = {int(v): i for i, v in enumerate(sample.tolist())}
+    missing = [int(v) for v in hand.tolist() if int(v) not in where]
+    if missing:
+        raise ValueError(f"right_hand_sample has {len(missing)} vertices outside body_sample; "
+                         "GNet needs the hand sample inside the body sample (regions.py).")
+    return torch.tensor([where[int(v)] for v in hand.tolist()])
+
+
+# --- building the shards ----------------------------------------------------------------------
+def _atomic_write(path: Path, write) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def find_gso_dir(data_dir: str | os.PathLike[str], gso_dir: str | os.PathLike[str] | None = None
+                 ) -> str | None:
+    """``gso_dir``, else ``$GOALGRASP_GSO_DIR``, else the ``objects`` folder named by the
+    corpus' ``config.json`` (in ``data_dir`` or its two parents), else None."""
+    data_dir = Path(data_dir)
+    if gso_dir is not None:
+        return os.fspath(gso_dir)
+    if os.environ.get(GSO_DIR_ENV):
+        return os.environ[GSO_DIR_ENV]
+    for folder in [data_dir, *data_dir.parents][:3]:
+        config = folder / "config.json"
+        if config.is_file():
+            try:
+                objects = json.loads(config.read_text()).get("objects")
+            except (json.JSONDecodeError, AttributeError):
+                continue
+            if isinstance(objects, str) and Path(objects).is_dir():
+                return objects
+    return None
+
+
+def build_gnet_features(
+    data_dir: str | os.PathLike[str],
+    out_dir: str | os.PathLike[str],
+    body: BodyModel,
+    config: GNetFeatureConfig | None = None,
+    gso_dir: str | os.PathLike[str] | None = None,
+    progress: bool = True,
+    chunk: int = 2048,
+) -> dict[str, Any]:
+    """Build (or bring up to date) the feature shards of every sequence under ``data_dir``.
+
+    Args:
+        data_dir: folder searched recursively for ``*.npz`` sequence files.
+        out_dir: the features folder (created); may be reused across calls (incremental).
+        body: the body backend the sequences were made for (float32 recommended).
+        config: feature settings.
+        gso_dir: GSO object folder for ``gso:`` objects (default: ``$GOALGRASP_GSO_DIR`` or the
+            corpus' ``config.json``).
+        progress: show a tqdm bar.
+        chunk: sequences held in memory at once (grouped by object inside a chunk).
+    Returns:
+        The index (also written to ``out_dir/index.json``): ``shards`` (file, split, count),
+        ``sources``, ``skipped`` (file -> reason) and the settings.
+    Raises:
+        ValueError: no sequence file under ``data_dir``, or none usable.
+    """
+    data_dir, out = Path(data_dir), Path(out_dir)
+    config = config or GNetFeatureConfig()
+    files = sorted(p for p in data_dir.rglob("*.npz") if not p.name.startswith("."))
+    if not files:
+        raise ValueError(f"no sequence files (*.npz) under {str(data_dir)!r}; make a corpus "
+                         "with `goalgrasp corpus grasps --out DIR` and pass DIR/grasps.")
+    out.mkdir(parents=True, exist_ok=True)
+    settings = {"version": FEATURES_VERSION, "body_model": body.name,
+                "num_joints": body.num_joints, "regions": regions_digest(body),
+                "config": config.to_dict()}
+    stat = {str(p.relative_to(data_dir)): [p.stat().st_size, p.stat().st_mtime_ns]
+            for p in files}
+    index = _read_index(out)
+    if index is not None and (index.get("settings") != settings or any(
+            stat.get(k) != v["stat"] for k, v in index["sources"].items())):
+        logger.info("feature settings or sources changed: rebuilding %s", out)
+        for shard in index["shards"]:
+            (out / shard["file"]).unlink(missing_ok=True)
+        index = None
+    if index is None:
+        index = {"settings": settings, "shards": [], "sources": {}, "skipped": {}}
+        bps = BPSBasis.create(config.bps_points, config.bps_radius, seed=config.bps_seed)
+        _atomic_write(out / "bps.pt", lambda p: torch.save(bps.state_dict(), p))
+    bps = BPSBasis.from_state_dict(torch.load(out / "bps.pt", weights_only=True))
+    done = set(index["sources"]) | set(index["skipped"])
+    pending = [p for p in files if str(p.relative_to(data_dir)) not in done]
+    gso = find_gso_dir(data_dir, gso_dir)
+    bar = tqdm(total=len(pending), desc="GNet features", disable=not progress, unit="grasp")
+    for start in range(0, len(pending), chunk):
+        _build_chunk(pending[start:start + chunk], data_dir, out, body, bps, config, gso, index,
+                     stat, bar)
+        _atomic_write(out / "index.json",
+                      lambda p: p.write_text(json.dumps(index, indent=1, sort_keys=True)))
+    bar.close()
+    _atomic_write(out / "index.json",
+                  lambda p: p.write_text(json.dumps(index, indent=1, sort_keys=True)))
+    if not index["shards"]:
+        first = next(iter(index["skipped"].items()), ("?", "?"))
+        raise ValueError(f"no usable grasp under {str(data_dir)!r} ({len(index['skipped'])} "
+                         f"skipped; first: {first[0]}: {first[1]}).")
+    return index
+
+
+def _read_index(out: Path) -> dict[str, Any] | None:
+    path = out / "index.json"
+    if not path.is_file() or not (out / "bps.pt").is_file():
+        return None
+    try:
+        index = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return None
+    shards_ok = all((out / s["file"]).is_file() for s in index.get("shards", []))
+    return index if shards_ok and "sources" in index else None
+
+
+def _build_chunk(files, data_dir, out, body, bps, config, gso, index, stat, bar) -> None:
+    loaded: list[tuple[str, Sequence, GraspObject]] = []
+    objects: dict[str, GraspObject | str] = {}
+    for path in files:
+        rel = str(path.relative_to(data_dir))
+        try:
+            seq = load_sequence(path)
+            if seq.body_model != body.name or seq.num_joints != body.num_joints:
+                raise ValueError(f"made for {seq.body_model} with {seq.num_joints} joints, not "
+                                 f"{body.name} with {body.num_joints}")
+            key = seq.object_source
+            if key not in objects:
+                try:
+                    objects[key] = GraspObject(resolve_object(seq, gso), config.bps_surface_samples)
+                except (ValueError, FileNotFoundError) as exc:
+                    objects[key] = f"object: {exc}"
+            if isinstance(objects[key], str):
+                raise ValueError(objects[key])
+            loaded.append((rel, seq, objects[key]))
+        except (ValueError, FileNotFoundError) as exc:
+            index["skipped"][rel] = str(exc)
+            warnings.warn(f"skipping {rel}: {exc}", UserWarning, stacklevel=3)
+            bar.update(1)
+    feats: dict[str, dict[str, torch.Tensor]] = {}
+    order = sorted(range(len(loaded)), key=lambda i: loaded[i][1].object_source)
+    for s in range(0, len(order), 256):
+        rows = [loaded[i] for i in order[s:s + 256]]
+        batch = grasp_features(body, [r[1] for r in rows], [r[2] for r in rows], bps)
+        for j, r in enumerate(rows):
+            feats[r[0]] = {k: v[j] for k, v in batch.items()}
+        bar.update(len(rows))
+    by_split: dict[str, list[tuple[str, Sequence]]] = {}
+    for rel, seq, _ in loaded:  # file order, so a shard mixes objects
+        by_split.setdefault(seq.split, []).append((rel, seq))
+    for split, items in by_split.items():
+        for s in range(0, len(items), config.shard_size):
+            part = items[s:s + config.shard_size]
+            number = sum(1 for sh in index["shards"] if sh["split"] == split)
+            name = f"{split}_{number:05d}.pt"
+            shard = {
+                "tensors": {k: torch.stack([feats[rel][k] for rel, _ in part]).contiguous()
+                            for k in _TENSOR_KEYS},
+                "files": [rel for rel, _ in part],
+                "object_sources": [seq.object_source for _, seq in part],
+            }
+            _atomic_write(out / name, lambda p, shard=shard: torch.save(shard, p))
+            index["shards"].append({"file": name, "split": split, "count": len(part)})
+            for rel, _ in part:
+                index["sources"][rel] = {"stat": stat[rel], "shard": name, "split": split}
+
+
+# --- reading the shards -----------------------------------------------------------------------
+class GNetShardDataset(torch.utils.data.Dataset):
+    """The grasps of one split, loaded shard by shard on demand (an LRU of shards in memory).
+
+    Items are dicts of float32 tensors (keys of the module docstring) plus ``"item"`` (its
+    index). Use :class:`ShardSampler` so that an epoch reads each shard about once.
+
+    Args:
+        features_dir: a folder written by :func:`build_gnet_features`.
+        split: "train", "validation" or "test".
+        max_cached_shards: shards kept in memory.
+    """
+
+    def __init__(self, features_dir: str | os.PathLike[str], split: str = "train",
+                 max_cached_shards: int = 16) -> None:
+        self.root = Path(features_dir)
+        index = _read_index(self.root)
+        if index is None:
+            raise ValueError(f"{str(self.root)!r} holds no GNet features; build them with "
+                             "build_gnet_features(data_dir, features_dir, body).")
+        self.settings = index["settings"]
+        self.shards = [s for s in index["shards"] if s["split"] == split]
+        if not self.shards:
+            splits = sorted({s["split"] for s in index["shards"]})
+            raise ValueError(f"no {split!r} grasps in {str(self.root)!r}; splits there: {splits}.")
+        self.split = split
+        self.shard_sizes = [int(s["count"]) for s in self.shards]
+        self._starts = np.cumsum([0] + self.shard_sizes).tolist()
+        self._cache: OrderedDict[int, dict[str, Any]] = OrderedDict()
+        self.max_cached_shards = max(1, int(max_cached_shards))
+
+    def bps(self) -> BPSBasis:
+        """The BPS basis the features were computed with."""
+        return BPSBasis.from_state_dict(torch.load(self.root / "bps.pt", weights_only=True))
+
+    def __len__(self) -> int:
+        return self._starts[-1]
+
+    def shard(self, k: int) -> dict[str, Any]:
+        """Shard ``k`` of this split: ``tensors`` (name -> (n, ...)), ``files``,
+        ``object_sources``."""
+        if k in self._cache:
+            self._cache.move_to_end(k)
+            return self._cache[k]
+        path = self.root / self.shards[k]["file"]
+        try:
+            data = torch.load(path, weights_only=True)
+        except Exception as exc:  # torch raises many types for damaged files
+            raise ValueError(f"feature shard {str(path)!r} is unreadable ({type(exc).__name__}); "
+                             "delete the features folder to rebuild it.") from exc
+        self._cache[k] = data
+        while len(self._cache) > self.max_cached_shards:
+            self._cache.popitem(last=False)
+        return data
+
+    def locate(self, i: int) -> tuple[int, int]:
+        """(shard, row) of item ``i``."""
+        if not 0 <= i < len(self):
+            raise IndexError(f"item {i} outside 0..{len(self) - 1}.")
+        k = bisect.bisect_right(self._starts, i) - 1
+        return k, i - self._starts[k]
+
+    def source(self, i: int) -> tuple[str, str]:
+        """(sequence file relative to the data folder, object source) of item ``i``."""
+        k, j = self.locate(i)
+        data = self.shard(k)
+        return data["files"][j], data["object_sources"][j]
+
+    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+        k, j = self.locate(int(i))
+        item = {name: t[j] for name, t in self.shard(k)["tensors"].items()}
+        item["item"] = torch.tensor(int(i))
+        return item
+
+
+class ShardSampler(torch.utils.data.Sampler[int]):
+    """Shard-aware shuffling, optionally split across distributed ranks.
+
+    Each epoch the shards are shuffled, taken ``window`` at a time, and the items of a window
+    shuffled together (so a batch mixes objects and a window's shards stay cached). Items are
+    dealt round-robin to ``world_size`` ranks, padded to equal length like
+    ``torch.utils.data.DistributedSampler``. Deterministic per ``(seed, epoch)``: call
+    :meth:`set_epoch` each epoch.
+
+    Args:
+        shard_sizes: items per shard (``GNetShardDataset.shard_sizes``).
+        shuffle: False gives the items in order (validation).
+        seed: base seed.
+        window: shards shuffled together.
+        rank, world_size: this process and the number of processes.
+    """
+
+    def __init__(self, shard_sizes: list[int], shuffle: bool = True, seed: int = 0,
+                 window: int = 8, rank: int = 0, world_size: int = 1) -> None:
+        if not 0 <= rank < world_size:
+            raise ValueError(f"rank must be in [0, world_size), got {rank} and {world_size}.")
+        self.shard_sizes, self.shuffle, self.seed = list(shard_sizes), shuffle, int(seed)
+        self.window, self.rank, self.world_size = max(1, int(window)), rank, world_size
+        self.epoch = 0
+        self.total = sum(self.shard_sizes)
+        self.per_rank = math.ceil(self.total / world_size)
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = int(epoch)
+
+    def _order(self) -> list[int]:
+        starts = np.cumsum([0] + self.shard_sizes)
+        if not self.shuffle:
+            return list(range(self.total))
+        gen = torch.Generator().manual_seed(self.seed * 100003 + self.epoch)
+        shards = torch.randperm(len(self.shard_sizes), generator=gen).tolist()
+        order: list[int] = []
+        for w in range(0, len(shards), self.window):
+            items = torch.cat([torch.arange(starts[k], starts[k + 1])
+                               for k in shards[w:w + self.window]])
+            order += items[torch.randperm(len(items), generator=gen)].tolist()
+        return order
+
+    def __iter__(self) -> Iterator[int]:
+        order = self._order()
+        need = self.per_rank * self.world_size
+        padded = (order * math.ceil(need / max(1, len(order))))[:need]
+        return iter(padded[self.rank::self.world_size])
+
+    def __len__(self) -> int:
+        return self.per_rank

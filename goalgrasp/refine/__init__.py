@@ -1,0 +1,15 @@
+"""Optimisation stages that use the networks' own Euclidean predictions (DESIGN §1, §7).
+
+Conventions (DESIGN §2): world frame, meters, +z up.
+"""
+
+from goalgrasp.refine.gnet_refine import (
+    GNetRefineConfig,
+    GNetRefineResult,
+    grid_offsets,
+    hand_joint_ids,
+    refine_grasps,
+)
+
+__all__ = ["GNetRefineConfig", "GNetRefineResult", "grid_offsets", "hand_joint_ids",
+           "refine_grasps"]

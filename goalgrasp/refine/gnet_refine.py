@@ -1,0 +1,245 @@
+"""GNet refinement (DESIGN §7): optimise pose and translation so that the body agrees with
+GNet's own Euclidean predictions.
+
+Variables: the 6D form of every joint rotation and the root translation, started at the
+network's output (so a refined grasp is still a valid rotation set). Terms per grasp (all
+summed over the batch, so each grasp's optimisation is independent of the batch size):
+
+- **offsets**: the true offsets from the right-hand-sample vertices to the nearest object
+  surface point (:class:`~goalgrasp.objects.ObjectSurface`, exact and differentiable, or an
+  :class:`~goalgrasp.objects.sdf_grid.SDFGrid`, about 4x faster, :func:`grid_offsets`) against
+  the predicted ones, L1 weighted by ``exp(-w |d_pred|)`` (the interaction attention, w = 5);
+- **head**: L1 between the unit head direction and the predicted one;
+- **pose**: squared 6D distance to the prediction summed over the body joints, and over the
+  right-hand joints with a smaller weight (the hand is coupled more loosely);
+- **translation**: squared distance of the root to the prediction;
+- **ground**: |height| of the lowest sole vertex (the soles touch z = 0);
+- **penetration** (our addition; weight 0 turns it off): the summed depth of the
+  right-hand-sample vertices inside the object.
+
+Adam, lr 5e-3, 200 iterations by default (every weight in :class:`GNetRefineConfig`). Only the
+needed vertices are skinned (right-hand sample, head pair, soles). Objects may differ per
+grasp: pass one surface per grasp (each in its canonical frame) and the object poses.
+Conventions: world frame (or any frame shared by the poses and objects), meters, +z up.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import torch
+
+from goalgrasp._checks import check_shape
+from goalgrasp.body import BodyModel
+from goalgrasp.features import head_direction
+from goalgrasp.models.blocks import rot6d_to_rotmat, rotmat_to_6d
+from goalgrasp.objects import ObjectSurface
+from goalgrasp.objects.sdf_grid import SDFGrid
+
+__all__ = ["GNetRefineConfig", "GNetRefineResult", "grid_offsets", "hand_joint_ids",
+           "refine_grasps"]
+
+
+@dataclass
+class GNetRefineConfig:
+    """Weights and schedule of the GNet refinement."""
+
+    iterations: int = 200
+    """Adam steps."""
+    lr: float = 5e-3
+    """Adam learning rate (6D entries and meters)."""
+    offsets: float = 1.0
+    """Weight of the attention-weighted L1 hand-offset term."""
+    head: float = 0.5
+    """Weight of the L1 head-direction term."""
+    pose: float = 0.05
+    """Weight of the squared 6D distance of the body joints to the prediction."""
+    hand_pose: float = 0.005
+    """Weight of the same for the right-hand joints (looser)."""
+    translation: float = 0.5
+    """Weight of the squared root distance to the prediction, per m^2."""
+    ground: float = 1.0
+    """Weight of |lowest sole height|, per meter."""
+    penetration: float = 0.05
+    """Weight of the summed depth of right-hand-sample vertices inside the object, per meter
+    (not in the paper; 0 turns it off, see docs/gnet.md for the measured trade-off)."""
+    attention: float = 5.0
+    """w of exp(-w |d_pred|), per meter."""
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+@dataclass
+class GNetRefineResult:
+    """Refined grasps and the terms before and after (each (B,) per grasp).
+
+    Attributes:
+        rotations: (B, J, 3, 3) refined joint rotations.
+        translation: (B, 3) refined root positions, meters.
+        before, after: term name -> (B,) values (``offsets`` in meters, ``head``, ``pose``
+            (already weighted by ``pose`` / ``hand_pose``), ``translation`` in m^2, ``ground``
+            and ``penetration`` in meters).
+    """
+
+    rotations: torch.Tensor
+    translation: torch.Tensor
+    before: dict[str, torch.Tensor]
+    after: dict[str, torch.Tensor]
+
+
+def hand_joint_ids(body: BodyModel) -> torch.Tensor:
+    """Joint ids of the right hand (wrist, palm, fingers) from the backend's part map."""
+    parts = getattr(body, "part_joints", None)
+    if not parts or "right_hand" not in parts:
+        raise ValueError(f"body model {body.name!r} has no 'right_hand' part in part_joints; "
+                         "the refinement needs it to couple the hand pose loosely.")
+    return torch.tensor([body.joint_index(n) for n in parts["right_hand"]])
+
+
+def _as_surfaces(surfaces, batch: int) -> list[ObjectSurface | SDFGrid]:
+    if isinstance(surfaces, ObjectSurface | SDFGrid):
+        return [surfaces] * batch
+    surfaces = list(surfaces)
+    if len(surfaces) != batch:
+        raise ValueError(f"pass one surface or one per grasp: got {len(surfaces)} surfaces for "
+                         f"{batch} grasps.")
+    return surfaces
+
+
+def grid_offsets(grid: SDFGrid, points: torch.Tensor) -> torch.Tensor:
+    """(..., P, 3) approximate vectors from ``points`` (..., P, 3) to the nearest surface point
+    of an :class:`SDFGrid`: ``-sd(p) n(p)``, with ``n`` the unit SDF gradient by central
+    differences (held constant) and ``sd`` differentiable in ``points``. Exact for a plane;
+    meters, the grid's frame."""
+    h = 0.5 * grid.voxel
+    with torch.no_grad():
+        steps = torch.eye(3, dtype=points.dtype, device=points.device) * h
+        probe = points.detach()[..., None, :] + torch.cat([steps, -steps])  # (..., P, 6, 3)
+        values = grid(probe.reshape(*points.shape[:-2], -1, 3)).reshape(*points.shape[:-1], 6)
+        normal = values[..., :3] - values[..., 3:]
+        normal = normal / normal.norm(dim=-1, keepdim=True).clamp_min(1e-12)
+    return -grid(points)[..., None].to(points.dtype) * normal
+
+
+def _offsets(points: torch.Tensor, surfaces: list[ObjectSurface | SDFGrid], poses: torch.Tensor
+             ) -> tuple[torch.Tensor, torch.Tensor]:
+    """(B, P, 3) vectors from ``points`` (B, P, 3, world) to the nearest surface point of each
+    grasp's object (canonical surface posed by ``poses`` (B, 4, 4)) and (B, P) signed
+    distances (negative inside), both differentiable in ``points``."""
+    groups: dict[int, list[int]] = {}
+    for i, s in enumerate(surfaces):
+        groups.setdefault(id(s), []).append(i)
+    pieces, signed, order = [], [], []
+    for rows in groups.values():
+        sel = torch.tensor(rows, device=points.device)
+        rot, trans = poses[sel, :3, :3], poses[sel, :3, 3]
+        local = (points[sel] - trans[:, None]) @ rot
+        surface = surfaces[rows[0]]
+        if isinstance(surface, SDFGrid):
+            off = grid_offsets(surface, local)
+            sd = surface(local).to(points.dtype)
+        else:
+            query = surface.nearest(local.to(surface.dtype))
+            off = query.points.to(points.dtype) - local
+            sd = query.signed_distances.to(points.dtype)
+        pieces.append(off @ rot.transpose(1, 2))
+        signed.append(sd)
+        order.append(sel)
+    index = torch.cat(order)
+    return (torch.empty_like(points).index_copy(0, index, torch.cat(pieces)),
+            points.new_empty(points.shape[:2]).index_copy(0, index, torch.cat(signed)))
+
+
+def refine_grasps(
+    body: BodyModel,
+    rotations: torch.Tensor,
+    translation: torch.Tensor,
+    shape: torch.Tensor,
+    hand_offsets: torch.Tensor,
+    head_dir: torch.Tensor,
+    surfaces: ObjectSurface | SDFGrid | Sequence[ObjectSurface | SDFGrid],
+    object_poses: torch.Tensor | None = None,
+    config: GNetRefineConfig | None = None,
+) -> GNetRefineResult:
+    """Refine a batch of GNet grasps (module docstring).
+
+    Args:
+        body: the body model (float32 or float64; the inputs must share its dtype/device).
+        rotations: (B, J, 3, 3) predicted joint rotations.
+        translation: (B, 3) predicted root positions, meters.
+        shape: (B, S) body shapes.
+        hand_offsets: (B, H, 3) predicted offsets of the right-hand-sample vertices, meters.
+        head_dir: (B, 3) predicted head directions (normalised here).
+        surfaces: one :class:`ObjectSurface` (exact nearest points) or
+            :class:`~goalgrasp.objects.sdf_grid.SDFGrid` (faster, :func:`grid_offsets`) for all
+            grasps, or one per grasp, each in the object's canonical frame (or already in the
+            world frame with identity poses).
+        object_poses: (B, 4, 4) object-to-world transforms (None: identity).
+        config: weights and schedule.
+    Returns:
+        :class:`GNetRefineResult`.
+    """
+    cfg = config or GNetRefineConfig()
+    regions = body.regions
+    batch = rotations.shape[0]
+    check_shape("rotations", rotations, (batch, body.num_joints, 3, 3))
+    check_shape("translation", translation, (batch, 3))
+    check_shape("shape", shape, (batch, body.shape_dim))
+    n_hand = len(regions.right_hand_sample)
+    check_shape("hand_offsets", hand_offsets, (batch, n_hand, 3))
+    check_shape("head_dir", head_dir, (batch, 3))
+    dtype, device = rotations.dtype, rotations.device
+    if object_poses is None:
+        object_poses = torch.eye(4, dtype=dtype, device=device).expand(batch, 4, 4)
+    check_shape("object_poses", object_poses, (batch, 4, 4))
+    surf = _as_surfaces(surfaces, batch)
+    poses = object_poses.to(dtype=dtype, device=device)
+
+    ids = torch.cat([regions.right_hand_sample, regions.head_pair, regions.soles]).to(device)
+    with torch.no_grad():
+        rest = body.rest(shape.to(dtype), ids)
+    hand_w = torch.ones(body.num_joints, dtype=dtype, device=device) * cfg.pose
+    hand_w[hand_joint_ids(body).to(device)] = cfg.hand_pose
+    pred6 = rotmat_to_6d(rotations).detach()
+    pred_t = translation.detach()
+    target_off = hand_offsets.detach().to(dtype)
+    att = torch.exp(-cfg.attention * target_off.norm(dim=-1, keepdim=True))
+    target_head = head_dir.detach().to(dtype)
+    target_head = target_head / target_head.norm(dim=-1, keepdim=True).clamp_min(1e-8)
+
+    x6 = pred6.clone().requires_grad_(True)
+    xt = pred_t.clone().requires_grad_(True)
+    opt = torch.optim.Adam([x6, xt], lr=cfg.lr)
+
+    def terms() -> dict[str, torch.Tensor]:
+        rot = rot6d_to_rotmat(x6)
+        verts = body.pose(rest, rot, xt).vertices
+        off, sd = _offsets(verts[:, :n_hand], surf, poses)
+        head = head_direction(verts[:, n_hand:n_hand + 2], torch.tensor([0, 1]))
+        return {
+            "offsets": (att * (off - target_off).abs()).mean(dim=(1, 2)),
+            "head": (head - target_head).abs().mean(-1),
+            "pose": (((x6 - pred6) ** 2).sum(-1) * hand_w).sum(-1),
+            "translation": ((xt - pred_t) ** 2).sum(-1),
+            "ground": verts[:, n_hand + 2:, 2].min(dim=1).values.abs(),
+            "penetration": torch.relu(-sd).sum(-1),
+        }
+
+    weights = {"offsets": cfg.offsets, "head": cfg.head, "pose": 1.0,
+               "translation": cfg.translation, "ground": cfg.ground,
+               "penetration": cfg.penetration}
+    with torch.no_grad():
+        before = {k: v.detach() for k, v in terms().items()}
+    for _ in range(cfg.iterations):
+        t = terms()
+        loss = sum(weights[k] * v.sum() for k, v in t.items())
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+    with torch.no_grad():
+        after = {k: v.detach() for k, v in terms().items()}
+        return GNetRefineResult(rotations=rot6d_to_rotmat(x6).detach(),
+                                translation=xt.detach().clone(), before=before, after=after)

@@ -1,0 +1,274 @@
+"""MNet refinement (DESIGN §7): the last approach of the hand, pulled onto a straight path that
+ends exactly at the goal grasp.
+
+Per motion (all motions of a batch are optimised together, each independently):
+
+1. **Start.** ``t0``: the first frame where the mean distance of the right-hand-sample
+   vertices to their goal positions is below ``radius`` (10 cm); a motion that never comes
+   that close starts from its closest frame (what comes after it is dropped).
+2. **Speed.** ``s``: MNet's mean hand speed (mean vertex displacement per frame) over the
+   frames around ``t0`` (``speed_frames`` before and after, within the motion), clamped to
+   [``min_speed``, ``max_speed``].
+3. **Path.** ``n = ceil(d(t0) / s)`` frames; hand vertex ``i`` at refined frame ``k`` (1..n)
+   targets ``p_i(k) = h_i(t0) + (k / n) (g_i - h_i(t0))``: each vertex on the straight line to
+   its goal position, together at the mean speed ``s`` (the paper's
+   ``v_{t+1} = v_t + |v'| unit(v_goal - v_t)`` with the vertices arriving together).
+4. **Body targets.** The rest of the body keeps MNet's motion: its frames ``t0..end`` are
+   retimed onto the ``n`` refined frames (slerp of rotations, lerp of translation), and, so
+   that the motion ends on the goal pose without a jump, blended into the goal grasp with the
+   weight ``smoothstep(k / n)`` (1 at the last frame).
+5. **Optimisation** of the 6D pose and the translation of frames 1..n-1 (frame n *is* the goal
+   grasp) with Adam: **path** (mean distance of the hand vertices to their path points),
+   **pose** coupling (squared 6D distance to the body targets; the right hand more loosely),
+   **translation** coupling, **ground** (the lowest sole vertex at the target's height) and
+   **smooth** (squared second differences of the 6D pose and translation over
+   ``t0, 1..n-1, goal``).
+
+Output: frames ``0..t0`` of MNet's motion, the refined frames, and the goal grasp as the last
+frame (``grasp_frame = length - 1``). Conventions: world frame, meters, +z up, 30 fps.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import roma
+import torch
+
+from goalgrasp._checks import check_shape
+from goalgrasp.body import BodyModel
+from goalgrasp.data.mnet_set import repeat_rest
+from goalgrasp.models.blocks import rot6d_to_rotmat, rotmat_to_6d
+from goalgrasp.refine.gnet_refine import hand_joint_ids
+
+__all__ = ["MNetRefineConfig", "MNetRefineResult", "refine_motions", "slerp_rotations"]
+
+
+@dataclass
+class MNetRefineConfig:
+    """Settings and weights of the MNet refinement."""
+
+    radius: float = 0.10
+    """Mean hand-to-goal distance at which the refinement takes over, meters."""
+    min_speed: float = 0.15
+    """Floor of the hand speed along the path, m/s."""
+    max_speed: float = 1.5
+    """Cap of the hand speed along the path, m/s."""
+    speed_frames: int = 10
+    """MNet frames before and after ``t0`` whose hand speed is averaged."""
+    iterations: int = 150
+    """Adam steps."""
+    lr: float = 5e-3
+    """Adam learning rate (6D entries and meters)."""
+    path: float = 10.0
+    """Weight of the mean hand-vertex distance to the path, per meter."""
+    pose: float = 0.05
+    """Weight of the squared 6D distance of the body joints to the targets."""
+    hand_pose: float = 0.005
+    """Weight of the same for the right-hand joints (looser)."""
+    translation: float = 1.0
+    """Weight of the squared root distance to the targets, per m^2."""
+    ground: float = 1.0
+    """Weight of |lowest sole height - the target's|, per meter."""
+    smooth: float = 1.0
+    """Weight of the squared second differences of the 6D pose and translation."""
+    fps: float = 30.0
+    """Frame rate of the motions."""
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+@dataclass
+class MNetRefineResult:
+    """Refined motions, padded to the longest (padding repeats the last frame).
+
+    Attributes:
+        rotations: (B, T, J, 3, 3); translation: (B, T, 3) meters.
+        lengths: (B,) frames; the last one of each motion is its goal grasp.
+        start: (B,) frame ``t0`` where the refinement took over.
+        path_frames: (B,) refined frames ``n`` (the goal frame included).
+        speed: (B,) hand speed along the path, m/s.
+        path_error_before, path_error_after: (B,) mean distance of the hand vertices to their
+            path points over the refined frames, for the initial body targets and the result,
+            meters.
+    """
+
+    rotations: torch.Tensor
+    translation: torch.Tensor
+    lengths: torch.Tensor
+    start: torch.Tensor
+    path_frames: torch.Tensor
+    speed: torch.Tensor
+    path_error_before: torch.Tensor
+    path_error_after: torch.Tensor
+
+
+def slerp_rotations(r0: torch.Tensor, r1: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
+    """(..., 3, 3) rotations ``weight`` (...) of the way from ``r0`` to ``r1`` (..., 3, 3)
+    along the shortest arc (elementwise)."""
+    delta = roma.rotmat_to_rotvec(r0.transpose(-1, -2) @ r1)
+    return r0 @ roma.rotvec_to_rotmat(weight[..., None] * delta)
+
+
+def _smoothstep(x: torch.Tensor) -> torch.Tensor:
+    return x * x * (3.0 - 2.0 * x)
+
+
+def refine_motions(
+    body: BodyModel,
+    rotations: torch.Tensor,
+    translation: torch.Tensor,
+    lengths: torch.Tensor,
+    shape: torch.Tensor,
+    goal_rotations: torch.Tensor,
+    goal_translation: torch.Tensor,
+    config: MNetRefineConfig | None = None,
+) -> MNetRefineResult:
+    """Refine the end of B motions onto their goal grasps (module docstring).
+
+    Args:
+        body: the body model.
+        rotations: (B, T, J, 3, 3) MNet's motions (padded); translation: (B, T, 3) meters.
+        lengths: (B,) valid frames of each.
+        shape: (B, S) body shapes.
+        goal_rotations: (B, J, 3, 3) goal grasps; goal_translation: (B, 3) meters.
+        config: settings and weights.
+    Returns:
+        :class:`MNetRefineResult`.
+    """
+    cfg = config or MNetRefineConfig()
+    batch, frames = rotations.shape[:2]
+    joints = body.num_joints
+    check_shape("rotations", rotations, (batch, frames, joints, 3, 3))
+    check_shape("translation", translation, (batch, frames, 3))
+    check_shape("lengths", lengths, (batch,))
+    check_shape("shape", shape, (batch, body.shape_dim))
+    check_shape("goal_rotations", goal_rotations, (batch, joints, 3, 3))
+    check_shape("goal_translation", goal_translation, (batch, 3))
+    if bool((lengths < 1).any()) or bool((lengths > frames).any()):
+        raise ValueError(f"lengths must be in 1..{frames}, got {lengths.tolist()}.")
+    dev, dtype = body.device, body.dtype
+    regions = body.regions
+    n_hand = len(regions.right_hand_sample)
+    ids = torch.cat([regions.right_hand_sample, regions.soles]).to(dev)
+    rot = rotations.to(dev, dtype)
+    trans = translation.to(dev, dtype)
+    goal_r, goal_t = goal_rotations.to(dev, dtype), goal_translation.to(dev, dtype)
+    lengths = lengths.to(dev)
+    with torch.no_grad():
+        rest = body.rest(shape.to(dev, dtype), ids)
+        motion_v = body.pose(repeat_rest(rest, frames), rot.flatten(0, 1), trans.flatten(0, 1)
+                             ).vertices.reshape(batch, frames, -1, 3)
+        goal_v = body.pose(rest, goal_r, goal_t).vertices
+    hand, goal_hand = motion_v[:, :, :n_hand], goal_v[:, :n_hand]
+    dist = (hand - goal_hand[:, None]).norm(dim=-1).mean(-1)  # (B, T)
+    valid = torch.arange(frames, device=dev)[None] < lengths[:, None]
+    dist = torch.where(valid, dist, torch.full_like(dist, math.inf))
+    inside = dist < cfg.radius
+    t0 = torch.where(inside.any(1), inside.float().argmax(1), dist.argmin(1))
+    speed = _hand_speed(hand, lengths, t0, cfg)
+    rows = torch.arange(batch, device=dev)
+    d0 = dist[rows, t0]
+    n = torch.clamp(torch.ceil(d0 / speed - 1e-6), min=1).long()
+    n_max = int(n.max())
+    k = torch.arange(1, n_max + 1, device=dev)[None].to(dtype)  # (1, K)
+    frac = (k / n[:, None]).clamp(max=1.0)  # (B, K)
+    # MNet's frames t0..end retimed onto the refined frames, blended into the goal.
+    src = t0[:, None] + frac * (lengths - 1 - t0)[:, None]
+    lo = src.floor().long().clamp(max=frames - 1)
+    hi = torch.minimum(lo + 1, (lengths - 1)[:, None])
+    w = (src - lo.to(dtype))
+    r_lo, r_hi = rot[rows[:, None], lo], rot[rows[:, None], hi]
+    retimed = slerp_rotations(r_lo, r_hi, w[..., None].expand(-1, -1, joints))
+    t_ret = trans[rows[:, None], lo] * (1 - w[..., None]) + trans[rows[:, None], hi] * w[..., None]
+    blend = _smoothstep(frac)
+    target_r = slerp_rotations(retimed, goal_r[:, None].expand_as(retimed),
+                               blend[..., None].expand(-1, -1, joints))
+    target_t = t_ret * (1 - blend[..., None]) + goal_t[:, None] * blend[..., None]
+    path = hand[rows, t0][:, None] + frac[..., None, None] * (goal_hand - hand[rows, t0])[:, None]
+    active = k < n[:, None]  # frames 1..n-1 are optimised; frame n is the goal
+    with torch.no_grad():
+        target_sole = body.pose(repeat_rest(rest, n_max), target_r.flatten(0, 1),
+                                target_t.flatten(0, 1)).vertices[:, n_hand:, 2].min(1).values
+    target_sole = target_sole.reshape(batch, n_max)
+    weights = torch.full((joints,), cfg.pose, dtype=dtype, device=dev)
+    weights[hand_joint_ids(body).to(dev)] = cfg.hand_pose
+    target6 = rotmat_to_6d(target_r)
+    x6 = target6.clone().requires_grad_(True)
+    xt = target_t.clone().requires_grad_(True)
+    first6, first_t = rotmat_to_6d(rot[rows, t0]), trans[rows, t0]
+    goal6 = rotmat_to_6d(goal_r)
+    keep = active.to(dtype)
+
+    def terms(x6, xt):
+        # Frames past n (padding) and frame n itself are the goal; only 1..n-1 vary.
+        m6 = torch.where(active[..., None, None], x6, goal6[:, None].expand_as(x6))
+        mt = torch.where(active[..., None], xt, goal_t[:, None].expand_as(xt))
+        verts = body.pose(repeat_rest(rest, n_max), rot6d_to_rotmat(m6).flatten(0, 1),
+                          mt.flatten(0, 1)).vertices.reshape(batch, n_max, -1, 3)
+        seq6 = torch.cat([first6[:, None], m6, goal6[:, None]], 1)
+        seqt = torch.cat([first_t[:, None], mt, goal_t[:, None]], 1)
+        acc6 = (seq6[:, 2:] - 2 * seq6[:, 1:-1] + seq6[:, :-2]).pow(2).sum((-1, -2))
+        acct = (seqt[:, 2:] - 2 * seqt[:, 1:-1] + seqt[:, :-2]).pow(2).sum(-1)
+        return {
+            "path": (verts[:, :, :n_hand] - path).norm(dim=-1).mean(-1),
+            "pose": (((m6 - target6) ** 2).sum(-1) * weights).sum(-1),
+            "translation": ((mt - target_t) ** 2).sum(-1),
+            "ground": (verts[:, :, n_hand:, 2].min(-1).values - target_sole).abs(),
+            "smooth": acc6 + acct,
+        }
+
+    factors = {"path": cfg.path, "pose": 1.0, "translation": cfg.translation,
+               "ground": cfg.ground, "smooth": cfg.smooth}
+    with torch.no_grad():
+        before = terms(x6, xt)["path"]
+    if bool(active.any()):
+        opt = torch.optim.Adam([x6, xt], lr=cfg.lr)
+        for _ in range(cfg.iterations):
+            t = terms(x6, xt)
+            loss = sum(factors[name] * (value * keep).sum() for name, value in t.items())
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+    with torch.no_grad():
+        after = terms(x6, xt)["path"]
+        new_r = torch.where(active[..., None, None, None], rot6d_to_rotmat(x6),
+                            goal_r[:, None].expand_as(target_r))
+        new_t = torch.where(active[..., None], xt, goal_t[:, None].expand_as(target_t))
+    span = n.to(dtype)
+    out_len = t0 + 1 + n
+    longest = int(out_len.max())
+    t = torch.arange(longest, device=dev)[None].expand(batch, -1)
+    from_motion = t <= t0[:, None]
+    ref_idx = (t - t0[:, None] - 1).clamp(0, n_max - 1)
+    ref_idx = torch.minimum(ref_idx, (n - 1)[:, None])
+    mot_idx = torch.minimum(t, t0[:, None])
+    rows2 = rows[:, None]
+    out_r = torch.where(from_motion[..., None, None, None], rot[rows2, mot_idx],
+                        new_r[rows2, ref_idx])
+    out_t = torch.where(from_motion[..., None], trans[rows2, mot_idx], new_t[rows2, ref_idx])
+    err_b = (before * (k <= span[:, None])).sum(1) / span
+    err_a = (after * (k <= span[:, None])).sum(1) / span
+    return MNetRefineResult(
+        rotations=out_r.detach(), translation=out_t.detach(), lengths=out_len, start=t0,
+        path_frames=n, speed=speed * cfg.fps, path_error_before=err_b.detach(),
+        path_error_after=err_a.detach())
+
+
+def _hand_speed(hand: torch.Tensor, lengths: torch.Tensor, t0: torch.Tensor,
+                cfg: MNetRefineConfig) -> torch.Tensor:
+    """(B,) MNet's mean hand speed around ``t0``, meters per frame, clamped."""
+    frames = hand.shape[1]
+    if frames < 2:
+        return torch.full(lengths.shape, cfg.min_speed / cfg.fps, dtype=hand.dtype,
+                          device=hand.device)
+    step = (hand[:, 1:] - hand[:, :-1]).norm(dim=-1).mean(-1)  # (B, T-1): t -> t+1
+    t = torch.arange(frames - 1, device=hand.device)[None]
+    near = ((t >= (t0 - cfg.speed_frames)[:, None]) & (t < (t0 + cfg.speed_frames)[:, None])
+            & (t < (lengths - 1)[:, None]))
+    mean = (step * near).sum(1) / near.sum(1).clamp_min(1)
+    mean = torch.where(near.any(1), mean, torch.zeros_like(mean))
+    return mean.clamp(cfg.min_speed / cfg.fps, cfg.max_speed / cfg.fps)
