@@ -138,6 +138,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-open", action="store_true", help="write the file only")
     _add_common(p)
 
+    p = sub.add_parser("grasp", help="goal grasps of a placed object by GNet (default weights)")
+    _add_placement(p)
+    p.add_argument("--samples", type=int, default=1, help="number of grasps")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-refine", action="store_true", help="GNet's raw output, unrefined")
+    p.add_argument("--weights", type=Path, default=None,
+                   help="a GNet checkpoint (default: the shipped goalgrasp/weights/gnet_anny.pt)")
+    p.add_argument("--out", required=True, type=Path, help="output folder")
+    _add_common(p)
+
     p = sub.add_parser("pose", help="write the default body standing before a placed object")
     _add_placement(p)
     p.add_argument("--out", required=True, type=Path, help="output folder")
@@ -231,6 +241,34 @@ def _cmd_pose(args: argparse.Namespace) -> None:
                  translation=translation[0].numpy(), shape=shape[0].numpy(),
                  body_model=np.array(body.name), object_pose=placed.pose)
     sys.stdout.write(f"wrote {args.out}/scene.glb, body.ply, object.ply, pose.npz\n")
+
+
+def _cmd_grasp(args: argparse.Namespace) -> None:
+    import numpy as np
+
+    from goalgrasp.export import write_glb
+    from goalgrasp.goal_grasp import GoalGraspModel
+    from goalgrasp.motion import Motion, save_motion
+
+    if args.samples < 1:
+        raise ValueError(f"--samples must be at least 1, got {args.samples}")
+    obj = _load_cli_object(args.object, args.object_units)
+    obj_position = np.asarray(args.object_position or (0.6, 0.0, 0.8), dtype=np.float64)
+    start = args.start_position or _default_start(obj_position)
+    model = GoalGraspModel.load(args.weights)
+    grasps = model.sample(obj, obj_position, math.radians(args.object_yaw), start_position=start,
+                          n=args.samples, seed=args.seed, refine=not args.no_refine)
+    with _staging(args.out) as stage:
+        for i in range(len(grasps)):
+            name = "grasp" if len(grasps) == 1 else f"grasp_{i:03d}"
+            motion = Motion.from_parameters(
+                model.body, grasps.rotations[i:i + 1], grasps.translation[i:i + 1],
+                grasps.shape[i], obj, 0, object_pose=grasps.object_poses[i].numpy(),
+                meta={"source": "GNet", "refined": grasps.refined, "seed": args.seed})
+            save_motion(stage / f"{name}.npz", motion)
+            write_glb(stage / f"{name}.glb", motion, model.body)
+    sys.stdout.write(f"wrote {len(grasps)} goal grasp(s) to {args.out} (.npz in the motion "
+                     "format, one frame; .glb to view)\n")
 
 
 class _staging:
@@ -341,7 +379,8 @@ def _cmd_corpus(args: argparse.Namespace) -> None:
 
 
 COMMANDS = {"setup": _cmd_setup, "info": _cmd_info, "pose": _cmd_pose, "corpus": _cmd_corpus,
-            "data": _cmd_data, "render": _cmd_render, "view": _cmd_view, "train": _cmd_train}
+            "data": _cmd_data, "render": _cmd_render, "view": _cmd_view, "train": _cmd_train,
+            "grasp": _cmd_grasp}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

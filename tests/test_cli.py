@@ -63,3 +63,20 @@ def test_info_lists_backends(capsys):
     assert main(["info"]) == 0
     out = capsys.readouterr().out
     assert "anny" in out and "smplx" in out and "torch" in out
+
+
+def test_grasp_writes_a_shipped_gnet_grasp_of_the_object(anny_body, tmp_path, capsys):
+    from goalgrasp.motion import load_motion
+
+    out = tmp_path / "g"
+    assert main(["grasp", "--object", "bottle", "--object-position", "0.5", "0.2", "0.75",
+                 "--out", str(out), "--quiet"]) == 0
+    motion = load_motion(out / "grasp.npz")
+    assert motion.num_frames == 1 and (out / "grasp.glb").stat().st_size > 10_000
+    hand = motion.vertices[0, motion.right_hand_vertex_ids]
+    centre = motion.object_vertices.mean(0)
+    # The right hand is at the object (within a hand's length of its centre), not elsewhere.
+    assert float(np.linalg.norm(hand.mean(0) - centre)) < 0.2
+    assert main(["grasp", "--samples", "0", "--out", str(tmp_path / "bad")]) == 2
+    assert "--samples" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists() or not any((tmp_path / "bad").iterdir())

@@ -6,10 +6,11 @@ with the shared metrics (:mod:`goalgrasp.evaluate.metrics`, DESIGN §9), for GNe
 for the refined output, and for the corpus grasp itself as a reference:
 
 - ``holds``: percent of grasps whose thumb and two other fingers touch (5 mm);
-- ``penetration_mm``: deepest right-hand vertex inside the object, mm (mean over grasps), and
-  ``inside_share``: percent of hand vertices inside;
+- ``penetration_mm``: deepest right-hand vertex inside the object, mm (mean over grasps;
+  ``penetration_median_mm`` the median), and ``inside_share``: percent of hand vertices inside;
 - ``head_error_deg``: angle between the head direction and the head-to-object-centre direction;
-- ``sole_height_cm``: |height of the lowest sole vertex| (0 = standing on the ground);
+- ``sole_height_cm``: |height of the lowest sole vertex| (0 = standing on the ground;
+  ``soles_within_1cm``: percent of grasps with it at most 1 cm);
 - ``diversity_cm``: mean pairwise body-sample vertex distance between the samples of one input.
 
 Conventions: world frame, meters in; units as named.
@@ -43,8 +44,11 @@ __all__ = ["evaluate_gnet", "gnet_table", "grasp_metrics", "PosedSurface"]
 
 _ROWS = (("corpus", "corpus grasps (reference)"), ("network", "GNet"),
          ("refined", "GNet + refinement"))
-_COLUMNS = (("holds", "holds (%) ↑"), ("penetration_mm", "penetration (mm) ↓"),
-            ("inside_share", "hand inside (%) ↓"), ("head_error_deg", "head error (°) ↓"),
+_COLUMNS = (("holds", "holds (%) ↑"), ("penetration_median_mm", "penetration, median (mm) ↓"),
+            ("penetration_mm", "penetration, mean (mm) ↓"),
+            ("head_error_median_deg", "head error, median (°) ↓"),
+            ("soles_within_1cm", "soles within 1 cm (%) ↑"),
+            ("inside_share", "hand inside (%) ↓"), ("head_error_deg", "head error, mean (°) ↓"),
             ("sole_height_cm", "sole height, abs. (cm) ↓"), ("diversity_cm", "diversity (cm) ↑"))
 
 
@@ -192,8 +196,13 @@ def evaluate_gnet(
                               "seconds_per_refined_grasp": refine_seconds
                               / (len(items) * n_samples)}
     for key, _ in _ROWS:
-        result[key] = {k: float(np.mean(np.asarray(v, dtype=np.float64))) * (
-            100.0 if k == "holds" else 1.0) for k, v in per[key].items()}
+        values = {k: np.asarray(v, dtype=np.float64) for k, v in per[key].items()}
+        result[key] = {k: float(v.mean()) * (100.0 if k == "holds" else 1.0)
+                       for k, v in values.items()}
+        # The targets are medians (penetration, head) and a share (soles).
+        result[key]["penetration_median_mm"] = float(np.median(values["penetration_mm"]))
+        result[key]["head_error_median_deg"] = float(np.median(values["head_error_deg"]))
+        result[key]["soles_within_1cm"] = float(100.0 * (values["sole_height_cm"] <= 1.0).mean())
     return result
 
 

@@ -29,7 +29,7 @@ import numpy as np
 
 from goalgrasp.synth.corpus_grasps import _atomic_json, _summary
 
-__all__ = ["run_motion_corpus", "grasp_files", "write_motion_report"]
+__all__ = ["run_motion_corpus", "grasp_files", "write_motion_report", "realism_table"]
 
 
 def grasp_files(grasps: str | os.PathLike) -> list[Path]:
@@ -194,30 +194,70 @@ def write_motion_report(out: Path, n: int, elapsed: float = 0.0, new: int = 0,
 def _realism(out: Path, records: list[dict], limit: int = 200) -> dict:
     """Gait and reach figures of (up to ``limit``) accepted sequences, and of the CMU clips
     when they are found, measured with the same code (goalgrasp.evaluate.gait)."""
-    try:
-        from goalgrasp.evaluate.gait import sequence_gait
-    except ImportError:
-        return {}
     from goalgrasp.data.sequence import load_sequence
+    from goalgrasp.evaluate.motion_figures import sequence_gait
 
     files = [out / r["file"] for r in records if r["passed"]][:limit]
     if not files:
         return {}
-    rows = [sequence_gait(load_sequence(f)) for f in files]
+    from goalgrasp.body import create_body
+
+    body = create_body("anny")
+    rows = [sequence_gait(load_sequence(f), body) for f in files]
     keys = sorted({k for r in rows for k, v in r.items() if isinstance(v, int | float)})
     corpus = {k: _summary([r[k] for r in rows if isinstance(r.get(k), int | float)
                            and np.isfinite(r[k])]) for k in keys}
     result = {"corpus": corpus, "measured_sequences": len(rows)}
-    try:
-        from goalgrasp.evaluate.gait import cmu_reference
+    from goalgrasp.evaluate.gait import cmu_reference
 
-        cmu_dir = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "mocap" / "cmu"
-        cmu_dir = Path(os.environ.get("GOALGRASP_CMU_DIR", cmu_dir))
-        if cmu_dir.is_dir():
-            result["cmu"] = cmu_reference(cmu_dir)
-    except (ImportError, ValueError, OSError):
-        pass
+    # The CMU clips: $GOALGRASP_CMU_DIR, or ../shared/data/mocap/cmu beside a checkout.
+    default = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "mocap" / "cmu"
+    cmu_dir = Path(os.environ.get("GOALGRASP_CMU_DIR", default))
+    if cmu_dir.is_dir():
+        result["cmu"] = cmu_reference(cmu_dir)
     return result
+
+
+#: (key, label, unit) of the realism table's rows.
+REALISM_ROWS = (
+    ("walk_speed_m_s", "walking speed", "m/s"),
+    ("step_length_m", "step length", "m"),
+    ("cadence_steps_min", "cadence", "steps/min"),
+    ("pelvis_vertical_range_m", "pelvis vertical range", "m"),
+    ("n_steps", "steps", ""),
+    ("foot_sliding_pct", "foot sliding, whole mesh", "%"),
+    ("foot_sliding_joints_pct", "foot sliding, foot points", "%"),
+    ("reach_peak_time", "reach peak-speed time", "of the reach"),
+    ("aperture_peak_time", "peak-aperture time", "of the reach"),
+)
+
+
+def realism_table(realism: dict) -> list[str]:
+    """Markdown rows: corpus median (p10-p90) beside the CMU walks and the literature."""
+    from goalgrasp.evaluate.gait import HUMAN_GAIT_REFERENCE, HUMAN_REACH_REFERENCE
+
+    literature = dict(HUMAN_GAIT_REFERENCE)
+    literature["reach_peak_time"] = HUMAN_REACH_REFERENCE["peak_speed_time"]
+    literature["aperture_peak_time"] = HUMAN_REACH_REFERENCE["peak_aperture_time"]
+    corpus, cmu = realism.get("corpus", {}), realism.get("cmu", {})
+    ordinary = [cmu[k] for k in ("02_01", "02_02") if k in cmu]
+    lines = [f"{realism.get('measured_sequences', 0)} corpus sequences measured; CMU: the two "
+             "ordinary walks (02_01, 02_02) and the median of the level-ground clips.", "",
+             "| figure | corpus median (p10-p90) | CMU 02_01 / 02_02 | CMU level median | "
+             "literature |", "| --- | --- | --- | --- | --- |"]
+    # A clip is a skeleton: its foot sliding is measured on its foot joints.
+    cmu_key = {"foot_sliding_pct": None, "foot_sliding_joints_pct": "foot_sliding_pct"}
+    for key, label, unit in REALISM_ROWS:
+        c = corpus.get(key) or {}
+        here = (f"{c['median']:.3g} ({c['p10']:.3g}-{c['p90']:.3g})" if c else "-")
+        ck = cmu_key.get(key, key)
+        walks = " / ".join(f"{w[ck]:.3g}" for w in ordinary if ck in w and w[ck] == w[ck])
+        level = cmu.get("median_level", {}).get(ck) if ck else None
+        lit = literature.get(key)
+        lines.append(f"| {label} ({unit}) | {here} | {walks or '-'} | "
+                     f"{'-' if level is None or level != level else f'{level:.3g}'} | "
+                     f"{'-' if lit is None else f'{lit[0]:g}-{lit[1]:g}'} |")
+    return lines
 
 
 def _markdown(rep: dict) -> str:
@@ -234,8 +274,8 @@ def _markdown(rep: dict) -> str:
             lines.append(f"| {k} | {s['median']:.3g} | {s['p10']:.3g} | {s['p90']:.3g} | "
                          f"{s['max']:.3g} |")
     if "realism" in rep:
-        lines += ["", "## Realism: corpus vs real mocap (same code)", "",
-                  "```", json.dumps(rep["realism"], indent=1)[:6000], "```"]
+        lines += ["", "## Realism: corpus vs real mocap (same code)", ""]
+        lines += realism_table(rep["realism"])
     lines += ["", "![sequences](sequences.png)", ""]
     return "\n".join(lines)
 
