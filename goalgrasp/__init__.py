@@ -9,6 +9,7 @@ __version__ = "0.1.0"
 
 from goalgrasp.body import create_body, standing_pose  # noqa: E402
 from goalgrasp.motion import Motion, load_motion, save_motion  # noqa: E402
+from goalgrasp.pipeline import generate  # noqa: E402
 
-__all__ = ["__version__", "Motion", "create_body", "load_motion", "save_motion",
+__all__ = ["__version__", "Motion", "create_body", "generate", "load_motion", "save_motion",
            "standing_pose"]

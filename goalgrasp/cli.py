@@ -111,6 +111,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_gnet_arguments(g)  # defines --quiet itself
     g.set_defaults(verbose=False)
+    m = train.add_parser("mnet", help="MNet on a folder of motion sequences")
+    from goalgrasp.train.mnet import add_mnet_arguments
+
+    add_mnet_arguments(m)  # defines --quiet itself
+    m.set_defaults(verbose=False)
 
     p = sub.add_parser("data", help="convert datasets you have (GRAB) into sequence files")
     data = p.add_subparsers(dest="data_command", required=True)
@@ -326,8 +331,10 @@ def _cmd_view(args: argparse.Namespace) -> None:
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    from goalgrasp.train.gnet import run_from_args
-
+    if args.train_command == "mnet":
+        from goalgrasp.train.mnet import run_from_args
+    else:
+        from goalgrasp.train.gnet import run_from_args
     return run_from_args(args)
 
 

@@ -9,7 +9,8 @@ Per motion (all motions of a batch are optimised together, each independently):
 2. **Speed.** ``s``: MNet's mean hand speed (mean vertex displacement per frame) over the
    frames around ``t0`` (``speed_frames`` before and after, within the motion), clamped to
    [``min_speed``, ``max_speed``].
-3. **Path.** ``n = ceil(d(t0) / s)`` frames; hand vertex ``i`` at refined frame ``k`` (1..n)
+3. **Path.** ``n = ceil(d(t0) / s)`` frames (at most ``max_path_frames``; the speed then
+   becomes ``d(t0) / n``); hand vertex ``i`` at refined frame ``k`` (1..n)
    targets ``p_i(k) = h_i(t0) + (k / n) (g_i - h_i(t0))``: each vertex on the straight line to
    its goal position, together at the mean speed ``s`` (the paper's
    ``v_{t+1} = v_t + |v'| unit(v_goal - v_t)`` with the vertices arriving together).
@@ -58,6 +59,8 @@ class MNetRefineConfig:
     """Cap of the hand speed along the path, m/s."""
     speed_frames: int = 10
     """MNet frames before and after ``t0`` whose hand speed is averaged."""
+    max_path_frames: int = 45
+    """Cap on the refined frames (a hand that is still far away goes faster)."""
     iterations: int = 150
     """Adam steps."""
     lr: float = 5e-3
@@ -90,7 +93,7 @@ class MNetRefineResult:
         lengths: (B,) frames; the last one of each motion is its goal grasp.
         start: (B,) frame ``t0`` where the refinement took over.
         path_frames: (B,) refined frames ``n`` (the goal frame included).
-        speed: (B,) hand speed along the path, m/s.
+        speed: (B,) mean hand speed along the path, m/s.
         path_error_before, path_error_after: (B,) mean distance of the hand vertices to their
             path points over the refined frames, for the initial body targets and the result,
             meters.
@@ -172,7 +175,8 @@ def refine_motions(
     speed = _hand_speed(hand, lengths, t0, cfg)
     rows = torch.arange(batch, device=dev)
     d0 = dist[rows, t0]
-    n = torch.clamp(torch.ceil(d0 / speed - 1e-6), min=1).long()
+    n = torch.clamp(torch.ceil(d0 / speed - 1e-6), min=1, max=max(1, cfg.max_path_frames)).long()
+    speed = d0 / n
     n_max = int(n.max())
     k = torch.arange(1, n_max + 1, device=dev)[None].to(dtype)  # (1, K)
     frac = (k / n[:, None]).clamp(max=1.0)  # (B, K)

@@ -1,0 +1,656 @@
+"""MNet's training set: motion windows in the current frame's body coordinates (DESIGN §7).
+
+Source: sequence files (``DIR/**/*.npz``, :mod:`goalgrasp.data.sequence`) of approach-and-grasp
+motions, e.g. ``goalgrasp corpus motions`` (30 fps, the grasp at ``grasp_frame``; frames after
+it are ignored). The split is the sequence's ``split`` field.
+
+**Window** around a *current* frame ``c`` of a sequence whose grasp frame is ``g``: the
+``past_frames`` frames ending at ``c`` (earlier than frame 0: frame 0 repeated, as a roll-out
+starts from a padded start pose), the ``future_frames`` frames after ``c`` (later than ``g``:
+the goal frame repeated, the motion ends there) and the goal frame ``g`` itself. Windows are
+taken at ``c = 0, stride, 2 stride, ... < g`` (the paper: stride 1).
+
+**Frame.** Everything is expressed in the current frame's body frame
+(:func:`goalgrasp.features.body_frame`: x forward on the ground, y left, z up, origin under the
+root; ``local = R^T (world - origin)``), so a motion turned about +z or moved on the ground
+gives the same window. The root rotation becomes ``R^T R_root``; the other joints are local.
+
+**Inputs** (float32, meters; N = 400 body-sample, H = 99 right-hand-sample vertices, K basis
+points, P = ``past_frames``):
+
+- ``past_pose`` (P, J, 6): 6D rotations of the last P frames (the current one last);
+- ``past_translation`` (P, 3): their root positions;
+- ``shape`` (S,);
+- ``vertices`` (N, 3): the current body-sample vertices; ``velocities`` (N, 3): their
+  velocity, m/s (current minus previous frame, times fps; zero at frame 0);
+- ``hand_to_goal`` (H, 3): vectors from the current right-hand vertices to the goal's, and
+  ``hand_attention`` (H,): ``exp(-w |hand_to_goal|)`` (w = ``attention``, 5 per meter);
+- ``goal_bps`` (K, 3): for each basis point around the object centre, the vector to the
+  nearest goal-pose hand vertex. The basis is oriented in the *goal* frame's body frame (so it
+  is computed once per motion) and the vectors are then rotated into the current frame;
+- with ``goal_body`` (our addition, default on): ``goal_offsets`` (N, 3), vectors from the
+  current body-sample vertices to the goal's, and ``goal_root`` (9,), the goal root's 6D
+  rotation and position. The hand inputs alone do not say where the feet and the rest of the
+  body must end, yet the roll-out must end at the GNet goal pose;
+- ``current_rotations`` (J, 3, 3): the current frame's rotations (root in the frame), for
+  composing the predictions (not a network input).
+
+**Targets** (F = ``future_frames``): ``target_rotations`` (F, J, 3, 3) pose change
+``R_c^T R_f`` of every joint (for the root: of its world orientation, which equals that of its
+frame orientation); ``target_translation`` (F, 3) root translation change ``R^T (t_f - t_c)``;
+``target_vertices`` (F, N, 3) the future body-sample vertices (vertex offsets = these minus
+``vertices``); ``target_hand_goal`` (F, H, 3) the future hand-to-goal vectors (their change =
+these minus ``hand_to_goal``).
+
+**Storage.** Windows overlap 21-fold, so the shards hold per-frame quantities (rotations,
+translations, skinned body-sample vertices in the world) and per-sequence ones (shape, goal
+BPS, object centre), and :class:`MNetWindowDataset` assembles a batch of windows from them
+(vectorised, :meth:`MNetWindowDataset.__getitems__`): about 8 KB per frame instead of
+~130 KB per window. Layout: ``index.json``, ``bps.pt``, ``SPLIT_NNNNN.pt`` (up to
+``shard_size`` sequences each); rebuilt incrementally like :mod:`goalgrasp.data.gnet_set`.
+"""
+
+from __future__ import annotations
+
+import bisect
+import dataclasses
+import json
+import logging
+import os
+import warnings
+from collections import OrderedDict
+from collections.abc import Sequence as SequenceABC
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from goalgrasp._checks import check_shape
+from goalgrasp.body import BodyModel, RestState
+from goalgrasp.data.gnet_set import find_gso_dir, object_centre_local, regions_digest
+from goalgrasp.data.sequence import Sequence, load_sequence, resolve_object
+from goalgrasp.features import body_frame, directions_to_frame, points_to_frame
+from goalgrasp.models.blocks import rotmat_to_6d
+from goalgrasp.objects import BPSBasis
+
+__all__ = [
+    "INPUT_KEYS",
+    "MNET_FEATURES_VERSION",
+    "GoalContext",
+    "MNetFeatureConfig",
+    "MNetWindowDataset",
+    "build_mnet_features",
+    "collate_windows",
+    "goal_context",
+    "region_positions",
+    "repeat_rest",
+    "sequence_frames",
+    "window_inputs",
+    "window_targets",
+]
+
+logger = logging.getLogger(__name__)
+
+MNET_FEATURES_VERSION = 1
+#: The network inputs of a window (``goal_offsets`` and ``goal_root`` only with ``goal_body``).
+INPUT_KEYS = ("past_pose", "past_translation", "shape", "vertices", "velocities",
+              "hand_to_goal", "hand_attention", "goal_bps", "goal_offsets", "goal_root")
+_FRAME_KEYS = ("rotations", "translation", "vertices")
+_SEQ_KEYS = ("shape", "goal_bps", "object_centre", "starts", "lengths")
+
+
+@dataclass
+class MNetFeatureConfig:
+    """Settings of the windows (a change of the stored part rebuilds the shards)."""
+
+    past_frames: int = 5
+    """P: frames of pose and translation the network sees (the current one included)."""
+    future_frames: int = 10
+    """F: future frames of the targets (a network may predict fewer: 1, 5 or 10)."""
+    stride: int = 1
+    """Frames between consecutive windows' current frames (the paper: 1)."""
+    bps_points: int = 1024
+    """Basis points of the goal-hand BPS."""
+    bps_radius: float = 0.15
+    """Radius of the BPS ball around the object centre, meters."""
+    bps_seed: int = 0
+    """Seed of the basis draw."""
+    attention: float = 5.0
+    """w of ``hand_attention = exp(-w |hand_to_goal|)``, per meter."""
+    goal_body: bool = True
+    """Also give the goal body (``goal_offsets``, ``goal_root``; module docstring)."""
+    fps: float = 30.0
+    """Frame rate the sequences must have (velocities are per second)."""
+    shard_size: int = 32
+    """Sequences per shard file."""
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> MNetFeatureConfig:
+        """Rebuild from :meth:`to_dict`; unknown keys raise ValueError naming them."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"unknown MNetFeatureConfig fields {unknown}; known: "
+                             f"{sorted(known)}.")
+        return cls(**data)
+
+    def stored(self) -> dict[str, Any]:
+        """The settings the shards depend on (windows are assembled on the fly)."""
+        return {k: getattr(self, k) for k in ("bps_points", "bps_radius", "bps_seed", "fps",
+                                              "shard_size")}
+
+
+def region_positions(body: BodyModel, ids: torch.Tensor) -> torch.Tensor:
+    """Positions within ``body.regions.body_sample`` of the sample vertices that belong to
+    ``ids`` (e.g. ``right_hand_sample``: all of it; ``right_foot``: the feet's share)."""
+    sample = body.regions.body_sample
+    return torch.nonzero(torch.isin(sample, ids.to(sample.device))).reshape(-1).cpu()
+
+
+def repeat_rest(rest: RestState, times: int, rows: torch.Tensor | None = None) -> RestState:
+    """The rest state of B shapes (or of their ``rows``), each repeated ``times`` in a row,
+    to pose B * ``times`` frames at once."""
+    def rep(x):
+        if x is None:
+            return None
+        return (x if rows is None else x[rows]).repeat_interleave(times, dim=0)
+    return RestState(vertices=rep(rest.vertices), joints=rep(rest.joints),
+                     vertex_ids=rest.vertex_ids, orientations=rep(rest.orientations))
+
+
+# --- the goal --------------------------------------------------------------------------------
+@dataclass
+class GoalContext:
+    """What every window of a motion needs of its goal grasp (world frame, meters).
+
+    Attributes:
+        rotations: (B, J, 3, 3) goal joint rotations.
+        translation: (B, 3) goal root position.
+        vertices: (B, N, 3) goal body-sample vertices.
+        hand: (B, H, 3) goal right-hand-sample vertices.
+        bps: (B, K, 3) vectors from the basis points to the nearest goal-hand vertex, in the
+            goal's body frame (axes ``frame``).
+        frame: (B, 3, 3) the goal's body-frame axes (columns, world coordinates).
+        object_centre: (B, 3) object bounding-box centre.
+    """
+
+    rotations: torch.Tensor
+    translation: torch.Tensor
+    vertices: torch.Tensor
+    hand: torch.Tensor
+    bps: torch.Tensor
+    frame: torch.Tensor
+    object_centre: torch.Tensor
+
+    def index(self, rows: torch.Tensor) -> GoalContext:
+        """The goals of ``rows`` (a LongTensor or bool mask)."""
+        return GoalContext(**{f.name: getattr(self, f.name)[rows]
+                              for f in dataclasses.fields(self)})
+
+
+def goal_bps(bps: BPSBasis, hand: torch.Tensor, frame: torch.Tensor, origin: torch.Tensor,
+             object_centre: torch.Tensor) -> torch.Tensor:
+    """(B, K, 3) goal-hand BPS in the frame ``(frame, origin)``: vectors from the basis points
+    (centred at ``object_centre`` (B, 3), world) to the nearest of ``hand`` (B, H, 3) world."""
+    local = points_to_frame(hand, frame, origin)
+    centre = points_to_frame(object_centre[:, None], frame, origin)[:, 0]
+    return bps.encode_offsets(local, centre)
+
+
+@torch.no_grad()
+def goal_context(
+    body: BodyModel,
+    rotations: torch.Tensor,
+    translation: torch.Tensor,
+    shape: torch.Tensor,
+    object_centre: torch.Tensor,
+    bps: BPSBasis,
+) -> GoalContext:
+    """The :class:`GoalContext` of B goal grasps (world frame).
+
+    Args:
+        body: the body backend.
+        rotations: (B, J, 3, 3) goal rotations; translation: (B, 3) root positions, meters.
+        shape: (B, S) body shapes.
+        object_centre: (B, 3) object bounding-box centres, meters.
+        bps: the basis (``MNetFeatureConfig.bps_points`` points).
+    """
+    batch = rotations.shape[0]
+    check_shape("rotations", rotations, (batch, body.num_joints, 3, 3))
+    check_shape("translation", translation, (batch, 3))
+    check_shape("object_centre", object_centre, (batch, 3))
+    ids = body.regions.body_sample.to(body.device)
+    rest = body.rest(shape.to(body.dtype), ids)
+    verts = body.pose(rest, rotations.to(body.dtype), translation.to(body.dtype)).vertices.float()
+    hand = verts[:, region_positions(body, body.regions.right_hand_sample)]
+    frame, origin = body_frame(rotations[:, 0].float(), translation.float())
+    return GoalContext(rotations=rotations.float(), translation=translation.float(),
+                       vertices=verts, hand=hand,
+                       bps=goal_bps(bps, hand, frame, origin, object_centre.float()),
+                       frame=frame, object_centre=object_centre.float())
+
+
+# --- windows ---------------------------------------------------------------------------------
+def window_inputs(
+    past_rotations: torch.Tensor,
+    past_translation: torch.Tensor,
+    previous_vertices: torch.Tensor,
+    vertices: torch.Tensor,
+    shape: torch.Tensor,
+    goal: GoalContext,
+    hand_positions: torch.Tensor,
+    config: MNetFeatureConfig,
+) -> tuple[dict[str, torch.Tensor], torch.Tensor, torch.Tensor]:
+    """The network inputs of B windows (module docstring), from world-frame quantities.
+
+    Args:
+        past_rotations: (B, P, J, 3, 3) rotations of the last P frames (current last).
+        past_translation: (B, P, 3) their root positions, meters.
+        previous_vertices: (B, N, 3) body-sample vertices of the frame before the current.
+        vertices: (B, N, 3) those of the current frame.
+        shape: (B, S) body shapes.
+        goal: the B goals.
+        hand_positions: (H,) positions of the right-hand sample within the body sample.
+        config: feature settings.
+    Returns:
+        ``(inputs, R, origin)``: name -> (B, ...) float32 tensors (:data:`INPUT_KEYS` and
+        ``current_rotations``) and the current body frame (B, 3, 3), (B, 3).
+    """
+    batch, past = past_rotations.shape[:2]
+    check_shape("past_translation", past_translation, (batch, past, 3))
+    check_shape("vertices", vertices, (batch, None, 3))
+    check_shape("previous_vertices", previous_vertices, tuple(vertices.shape))
+    R, origin = body_frame(past_rotations[:, -1, 0], past_translation[:, -1])
+    rot = past_rotations.clone()
+    rot[:, :, 0] = R.transpose(1, 2)[:, None] @ past_rotations[:, :, 0]
+    cur_v = points_to_frame(vertices, R, origin)
+    hand = cur_v[:, hand_positions]
+    to_goal = points_to_frame(goal.hand, R, origin) - hand
+    bps_world = goal.bps @ goal.frame.transpose(1, 2)
+    inputs = {
+        "past_pose": rotmat_to_6d(rot),
+        "past_translation": points_to_frame(past_translation, R, origin),
+        "shape": shape.float(),
+        "vertices": cur_v,
+        "velocities": directions_to_frame(vertices - previous_vertices, R) * config.fps,
+        "hand_to_goal": to_goal,
+        "hand_attention": torch.exp(-config.attention * to_goal.norm(dim=-1)),
+        "goal_bps": directions_to_frame(bps_world, R),
+        "current_rotations": rot[:, -1],
+    }
+    if config.goal_body:
+        goal_rot = R.transpose(1, 2) @ goal.rotations[:, 0]
+        inputs["goal_offsets"] = points_to_frame(goal.vertices, R, origin) - cur_v
+        inputs["goal_root"] = torch.cat([rotmat_to_6d(goal_rot), points_to_frame(
+            goal.translation[:, None], R, origin)[:, 0]], dim=1)
+    return {k: v.float() for k, v in inputs.items()}, R, origin
+
+
+def window_targets(
+    rotations: torch.Tensor,
+    future_rotations: torch.Tensor,
+    translation: torch.Tensor,
+    future_translation: torch.Tensor,
+    future_vertices: torch.Tensor,
+    goal: GoalContext,
+    hand_positions: torch.Tensor,
+    R: torch.Tensor,
+    origin: torch.Tensor,
+) -> dict[str, torch.Tensor]:
+    """The targets of B windows (module docstring) from world-frame quantities.
+
+    Args:
+        rotations: (B, J, 3, 3) current rotations; translation: (B, 3) current root position.
+        future_rotations: (B, F, J, 3, 3); future_translation: (B, F, 3);
+        future_vertices: (B, F, N, 3) body-sample vertices of the F future frames.
+        goal: the B goals; hand_positions: (H,) as :func:`window_inputs`.
+        R, origin: the current body frame (from :func:`window_inputs`).
+    """
+    fut_v = points_to_frame(future_vertices, R, origin)
+    goal_hand = points_to_frame(goal.hand, R, origin)
+    return {
+        "target_rotations": (rotations.transpose(-1, -2)[:, None] @ future_rotations).float(),
+        "target_translation": directions_to_frame(future_translation - translation[:, None],
+                                                  R).float(),
+        "target_vertices": fut_v.float(),
+        "target_hand_goal": (goal_hand[:, None] - fut_v[:, :, hand_positions]).float(),
+    }
+
+
+# --- building the shards ---------------------------------------------------------------------
+def _atomic_write(path: Path, write) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+@torch.no_grad()
+def sequence_frames(body: BodyModel, seq: Sequence, centre_local: np.ndarray, bps: BPSBasis
+                    ) -> dict[str, torch.Tensor]:
+    """Per-frame and per-sequence quantities of one sequence up to its grasp frame (what a
+    shard stores): ``rotations`` (T, J, 3, 3), ``translation`` (T, 3), ``vertices`` (T, N, 3)
+    world body-sample vertices, ``shape`` (S,), ``goal_bps`` (K, 3), ``object_centre`` (3,);
+    T = grasp_frame + 1.
+
+    Args:
+        body: the backend the sequence was made for.
+        seq: the sequence.
+        centre_local: (3,) the object's bounding-box centre in its canonical frame.
+        bps: the basis.
+    """
+    g = int(seq.grasp_frame)
+    rot = torch.as_tensor(seq.rotations[: g + 1], dtype=body.dtype, device=body.device)
+    trans = torch.as_tensor(seq.translation[: g + 1], dtype=body.dtype, device=body.device)
+    shape = torch.as_tensor(seq.shape, dtype=body.dtype, device=body.device)[None]
+    rest = body.rest(shape, body.regions.body_sample.to(body.device))
+    verts = torch.cat([body.pose(rest, rot[s:s + 256], trans[s:s + 256]).vertices
+                       for s in range(0, len(rot), 256)]).float().cpu()
+    pose = seq.object_pose[g].astype(np.float64)
+    centre = torch.as_tensor(pose[:3, :3] @ centre_local + pose[:3, 3], dtype=torch.float32)
+    hand = verts[g][region_positions(body, body.regions.right_hand_sample)]
+    frame, origin = body_frame(rot[g:g + 1, 0].float().cpu(), trans[g:g + 1].float().cpu())
+    return {"rotations": rot.float().cpu(), "translation": trans.float().cpu(),
+            "vertices": verts, "shape": shape[0].float().cpu(),
+            "goal_bps": goal_bps(bps, hand[None], frame, origin, centre[None])[0],
+            "object_centre": centre}
+
+
+def build_mnet_features(
+    data_dir: str | os.PathLike[str],
+    out_dir: str | os.PathLike[str],
+    body: BodyModel,
+    config: MNetFeatureConfig | None = None,
+    gso_dir: str | os.PathLike[str] | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Build (or bring up to date) the shards of every motion sequence under ``data_dir``.
+
+    Args:
+        data_dir: folder searched recursively for ``*.npz`` sequence files.
+        out_dir: the features folder (created; reused incrementally).
+        body: the backend the sequences were made for (float32 recommended).
+        config: feature settings (only :meth:`MNetFeatureConfig.stored` affects the shards).
+        gso_dir: GSO object folder for ``gso:`` objects (see ``gnet_set.find_gso_dir``).
+        progress: show a tqdm bar.
+    Returns:
+        The index (also ``out_dir/index.json``): ``shards`` (file, split, sequences,
+        frames, per-sequence lengths), ``sources``, ``skipped`` (file -> reason), ``settings``.
+    Raises:
+        ValueError: no sequence file under ``data_dir``, or none usable (e.g. only static
+            grasps: a motion needs a grasp frame > 0).
+    """
+    data_dir, out = Path(data_dir), Path(out_dir)
+    config = config or MNetFeatureConfig()
+    files = sorted(p for p in data_dir.rglob("*.npz") if not p.name.startswith("."))
+    if not files:
+        raise ValueError(f"no sequence files (*.npz) under {str(data_dir)!r}; make motions with "
+                         "`goalgrasp corpus motions --grasps G --n N --out DIR` and pass "
+                         "DIR/motions.")
+    out.mkdir(parents=True, exist_ok=True)
+    settings = {"version": MNET_FEATURES_VERSION, "kind": "mnet", "body_model": body.name,
+                "num_joints": body.num_joints, "regions": regions_digest(body),
+                "config": config.stored()}
+    stat = {str(p.relative_to(data_dir)): [p.stat().st_size, p.stat().st_mtime_ns]
+            for p in files}
+    index = _read_index(out)
+    if index is not None and (index.get("settings") != settings or any(
+            stat.get(k) != v["stat"] for k, v in index["sources"].items())):
+        logger.info("MNet feature settings or sources changed: rebuilding %s", out)
+        for shard in index["shards"]:
+            (out / shard["file"]).unlink(missing_ok=True)
+        index = None
+    if index is None:
+        index = {"settings": settings, "shards": [], "sources": {}, "skipped": {}}
+        bps = BPSBasis.create(config.bps_points, config.bps_radius, seed=config.bps_seed)
+        _atomic_write(out / "bps.pt", lambda p: torch.save(bps.state_dict(), p))
+    bps = BPSBasis.from_state_dict(torch.load(out / "bps.pt", weights_only=True))
+    done = set(index["sources"]) | set(index["skipped"])
+    pending = [p for p in files if str(p.relative_to(data_dir)) not in done]
+    gso = find_gso_dir(data_dir, gso_dir)
+    centres: dict[str, np.ndarray | str] = {}
+    pieces: dict[str, list[tuple[str, Sequence, dict[str, torch.Tensor]]]] = {}
+    bar = tqdm(total=len(pending), desc="MNet features", disable=not progress, unit="seq")
+    for path in pending:
+        rel = str(path.relative_to(data_dir))
+        try:
+            seq = load_sequence(path)
+            problem = _sequence_problem(seq, body, config)
+            if problem:
+                raise ValueError(problem)
+            if seq.object_source not in centres:
+                try:
+                    centres[seq.object_source] = object_centre_local(resolve_object(seq, gso))
+                except (ValueError, FileNotFoundError) as exc:
+                    centres[seq.object_source] = f"object: {exc}"
+            centre = centres[seq.object_source]
+            if isinstance(centre, str):
+                raise ValueError(centre)
+            item = sequence_frames(body, seq, centre, bps)
+        except (ValueError, FileNotFoundError) as exc:
+            index["skipped"][rel] = str(exc)
+            warnings.warn(f"skipping {rel}: {exc}", UserWarning, stacklevel=2)
+        else:
+            split = pieces.setdefault(seq.split, [])
+            split.append((rel, seq, item))
+            if len(split) >= config.shard_size:
+                _write_shard(out, seq.split, split, stat, index)
+                split.clear()
+                _write_index(out, index)
+        bar.update(1)
+    for split, items in pieces.items():
+        if items:
+            _write_shard(out, split, items, stat, index)
+    bar.close()
+    _write_index(out, index)
+    if not index["shards"]:
+        first = next(iter(index["skipped"].items()), ("?", "?"))
+        raise ValueError(f"no usable motion under {str(data_dir)!r} ({len(index['skipped'])} "
+                         f"skipped; first: {first[0]}: {first[1]}).")
+    return index
+
+
+def _sequence_problem(seq: Sequence, body: BodyModel, config: MNetFeatureConfig) -> str | None:
+    if seq.body_model != body.name or seq.num_joints != body.num_joints:
+        return (f"made for {seq.body_model} with {seq.num_joints} joints, not {body.name} with "
+                f"{body.num_joints}")
+    if abs(seq.fps - config.fps) > 1e-6:
+        return f"at {seq.fps} fps, not {config.fps}; resample it to {config.fps} fps"
+    if not 0 < int(seq.grasp_frame) < seq.num_frames:
+        return (f"grasp_frame {seq.grasp_frame} of {seq.num_frames} frames: a motion needs "
+                "frames before its grasp (a static grasp has none)")
+    return None
+
+
+def _write_index(out: Path, index: dict[str, Any]) -> None:
+    _atomic_write(out / "index.json",
+                  lambda p: p.write_text(json.dumps(index, indent=1, sort_keys=True)))
+
+
+def _write_shard(out: Path, split: str, items, stat, index) -> None:
+    number = sum(1 for sh in index["shards"] if sh["split"] == split)
+    name = f"{split}_{number:05d}.pt"
+    lengths = torch.tensor([len(it[2]["rotations"]) for it in items])
+    tensors = {k: torch.cat([it[2][k] for it in items]).contiguous() for k in _FRAME_KEYS}
+    tensors.update({k: torch.stack([it[2][k] for it in items]).contiguous()
+                    for k in ("shape", "goal_bps", "object_centre")})
+    tensors["lengths"] = lengths
+    tensors["starts"] = torch.cumsum(lengths, 0) - lengths
+    shard = {"tensors": tensors, "files": [it[0] for it in items],
+             "object_sources": [it[1].object_source for it in items]}
+    _atomic_write(out / name, lambda p: torch.save(shard, p))
+    index["shards"].append({"file": name, "split": split, "sequences": len(items),
+                            "frames": int(lengths.sum()), "lengths": lengths.tolist()})
+    for rel, _, _ in items:
+        index["sources"][rel] = {"stat": stat[rel], "shard": name, "split": split}
+
+
+def _read_index(out: Path) -> dict[str, Any] | None:
+    path = out / "index.json"
+    if not path.is_file() or not (out / "bps.pt").is_file():
+        return None
+    try:
+        index = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return None
+    ok = all((out / s["file"]).is_file() for s in index.get("shards", []))
+    return index if ok and "sources" in index else None
+
+
+# --- reading the shards ----------------------------------------------------------------------
+class MNetWindowDataset(torch.utils.data.Dataset):
+    """The windows of one split (module docstring), assembled from shards loaded on demand.
+
+    An item is a dict of float32 tensors: the inputs (:data:`INPUT_KEYS` present for the
+    config, and ``current_rotations``) and the targets. :meth:`__getitems__` assembles a
+    whole batch at once (``torch.utils.data.DataLoader`` calls it; pass
+    :func:`collate_windows`). ``shard_sizes`` (windows per shard) lets the trainer use the
+    shard-aware sampler.
+
+    Args:
+        features_dir: a folder written by :func:`build_mnet_features`.
+        split: "train", "validation" or "test".
+        config: window settings (past/future frames, stride, goal_body); its stored part
+            must match the folder's.
+        body: the backend (gives the hand positions); its regions must match the folder's.
+        max_cached_shards: shards kept in memory.
+    """
+
+    def __init__(self, features_dir: str | os.PathLike[str], split: str,
+                 config: MNetFeatureConfig, body: BodyModel, max_cached_shards: int = 8) -> None:
+        self.root = Path(features_dir)
+        index = _read_index(self.root)
+        if index is None or index.get("settings", {}).get("kind") != "mnet":
+            raise ValueError(f"{str(self.root)!r} holds no MNet features; build them with "
+                             "build_mnet_features(data_dir, features_dir, body).")
+        if index["settings"]["config"] != config.stored():
+            raise ValueError(f"{str(self.root)!r} was built with other settings "
+                             f"({index['settings']['config']}); rebuild it with "
+                             "build_mnet_features or pass the same config.")
+        if index["settings"]["regions"] != regions_digest(body):
+            raise ValueError(f"{str(self.root)!r} was built with other {body.name} vertex "
+                             "regions; rebuild it.")
+        self.config, self.split = config, split
+        self.shards = [s for s in index["shards"] if s["split"] == split]
+        if not self.shards:
+            splits = sorted({s["split"] for s in index["shards"]})
+            raise ValueError(f"no {split!r} motions in {str(self.root)!r}; splits there: "
+                             f"{splits}.")
+        self.hand = region_positions(body, body.regions.right_hand_sample)
+        self._windows: list[tuple[torch.Tensor, torch.Tensor]] = []
+        self._cache: OrderedDict[int, dict[str, Any]] = OrderedDict()
+        self.max_cached_shards = max(1, int(max_cached_shards))
+        sizes = []
+        for k, entry in enumerate(self.shards):
+            lengths = entry.get("lengths") or self._load(k)["tensors"]["lengths"].tolist()
+            seq = torch.cat([torch.full((len(range(0, int(n) - 1, config.stride)),), i)
+                             for i, n in enumerate(lengths)])
+            cur = torch.cat([torch.arange(0, int(n) - 1, config.stride) for n in lengths])
+            self._windows.append((seq, cur))
+            sizes.append(len(seq))
+        self.shard_sizes = sizes
+        self._starts = np.cumsum([0] + sizes).tolist()
+
+    def bps(self) -> BPSBasis:
+        """The basis the goal-hand BPS was computed with."""
+        return BPSBasis.from_state_dict(torch.load(self.root / "bps.pt", weights_only=True))
+
+    def __len__(self) -> int:
+        return self._starts[-1]
+
+    def _load(self, k: int) -> dict[str, Any]:
+        if k in self._cache:
+            self._cache.move_to_end(k)
+            return self._cache[k]
+        path = self.root / self.shards[k]["file"]
+        try:
+            data = torch.load(path, weights_only=True)
+        except Exception as exc:  # torch raises many types for damaged files
+            raise ValueError(f"feature shard {str(path)!r} is unreadable ({type(exc).__name__}); "
+                             "delete the features folder to rebuild it.") from exc
+        self._cache[k] = data
+        while len(self._cache) > self.max_cached_shards:
+            self._cache.popitem(last=False)
+        return data
+
+    def shard(self, k: int) -> dict[str, Any]:
+        """Shard ``k`` of this split: ``tensors`` (frame and sequence arrays), ``files``,
+        ``object_sources``."""
+        return self._load(k)
+
+    def locate(self, i: int) -> tuple[int, int]:
+        """(shard, window within it) of item ``i``."""
+        if not 0 <= i < len(self):
+            raise IndexError(f"window {i} outside 0..{len(self) - 1}.")
+        k = bisect.bisect_right(self._starts, i) - 1
+        return k, i - self._starts[k]
+
+    def window(self, i: int) -> tuple[str, int]:
+        """(sequence file relative to the data folder, current frame) of item ``i``."""
+        k, j = self.locate(int(i))
+        seq, cur = self._windows[k]
+        return self._load(k)["files"][int(seq[j])], int(cur[j])
+
+    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+        return {k: v[0] for k, v in self.__getitems__([int(i)]).items()}
+
+    def __getitems__(self, indices: SequenceABC[int]) -> dict[str, torch.Tensor]:
+        """A batch of windows as one dict of (B, ...) tensors, in the order of ``indices``."""
+        located = [self.locate(int(i)) for i in indices]
+        groups: dict[int, list[int]] = {}
+        for row, (k, _) in enumerate(located):
+            groups.setdefault(k, []).append(row)
+        out: dict[str, torch.Tensor] = {}
+        for k, rows in groups.items():
+            seq, cur = self._windows[k]
+            j = torch.tensor([located[r][1] for r in rows])
+            part = self._assemble(self._load(k)["tensors"], seq[j], cur[j])
+            if len(groups) == 1:
+                out = part
+                break
+            sel = torch.tensor(rows)
+            for key, value in part.items():
+                if key not in out:
+                    out[key] = value.new_empty((len(located), *value.shape[1:]))
+                out[key][sel] = value
+        out["item"] = torch.as_tensor([int(i) for i in indices])
+        return out
+
+    def _assemble(self, t: dict[str, torch.Tensor], seq: torch.Tensor, cur: torch.Tensor
+                  ) -> dict[str, torch.Tensor]:
+        cfg = self.config
+        start, last = t["starts"][seq], t["starts"][seq] + t["lengths"][seq] - 1
+        back = torch.arange(-cfg.past_frames + 1, 1)
+        past = (start[:, None] + (cur[:, None] + back).clamp_min(0))
+        now = start + cur
+        prev = start + (cur - 1).clamp_min(0)
+        future = torch.minimum(now[:, None] + torch.arange(1, cfg.future_frames + 1),
+                               last[:, None])
+        rot, trans, verts = t["rotations"], t["translation"], t["vertices"]
+        goal = GoalContext(rotations=rot[last], translation=trans[last], vertices=verts[last],
+                           hand=verts[last][:, self.hand], bps=t["goal_bps"][seq],
+                           frame=body_frame(rot[last, 0], trans[last])[0],
+                           object_centre=t["object_centre"][seq])
+        inputs, R, origin = window_inputs(rot[past], trans[past], verts[prev], verts[now],
+                                          t["shape"][seq], goal, self.hand, cfg)
+        targets = window_targets(rot[now], rot[future], trans[now], trans[future],
+                                 verts[future], goal, self.hand, R, origin)
+        return {**inputs, **targets}
+
+
+def collate_windows(items: dict[str, torch.Tensor] | list[dict[str, torch.Tensor]]
+                    ) -> dict[str, torch.Tensor]:
+    """DataLoader ``collate_fn``: a batch dict from :meth:`MNetWindowDataset.__getitems__`
+    passes through; a list of item dicts is stacked."""
+    if isinstance(items, dict):
+        return items
+    return {k: torch.stack([it[k] for it in items]) for k in items[0]}

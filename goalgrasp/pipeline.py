@@ -1,0 +1,229 @@
+"""``generate()``: whole-body grasping motions for any object, end to end (DESIGN §1).
+
+    from goalgrasp.pipeline import generate
+    motions = generate("mug", object_position=(0.8, 0.0, 0.75), object_yaw=0.0, samples=4)
+    motions[0].vertices        # (T, V, 3) world frame, meters, 30 fps
+
+Stages, each batched over the samples: GNet goal grasps for the approach from the start to
+the object (:class:`~goalgrasp.goal_grasp.GoalGraspModel`), their refinement, the MNet
+roll-out from the start pose (:func:`~goalgrasp.rollout.rollout`), the MNet refinement onto
+the goal grasp (:func:`~goalgrasp.refine.mnet_refine.refine_motions`), then one
+:class:`~goalgrasp.motion.Motion` per sample: its first frame is the start pose and its
+``grasp_frame`` the frame the grasp is reached (the last one).
+
+Defaults: the body of the backend's average adult shape stands 1 m from the object's centre
+on its -x side (:data:`START_DISTANCE`), in the relaxed standing pose, facing the object.
+Conventions (DESIGN §2): world frame, right-handed, +z up, ground z = 0, meters, radians.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from goalgrasp.body import BodyModel, create_body, standing_pose
+from goalgrasp.data.mnet_set import goal_context
+from goalgrasp.goal_grasp import GoalGraspModel
+from goalgrasp.motion import Motion
+from goalgrasp.objects import ObjectMesh, builtin_object, is_builtin, load_object, place_object
+from goalgrasp.refine.gnet_refine import GNetRefineConfig
+from goalgrasp.refine.mnet_refine import MNetRefineConfig, refine_motions
+from goalgrasp.rollout import MotionModel, RolloutConfig, rollout
+
+__all__ = ["START_DISTANCE", "generate", "resolve_start"]
+
+#: Default horizontal distance from the start position to the object's centre, meters.
+START_DISTANCE = 1.0
+
+
+def _object(obj: ObjectMesh | str) -> ObjectMesh:
+    if isinstance(obj, ObjectMesh):
+        return obj
+    if isinstance(obj, str | Path):
+        return builtin_object(str(obj)) if is_builtin(str(obj)) else load_object(obj)
+    raise TypeError(f"object must be an ObjectMesh, a built-in name or a mesh path, got "
+                    f"{type(obj).__name__}.")
+
+
+def resolve_start(
+    body: BodyModel,
+    shape: torch.Tensor,
+    centre: np.ndarray,
+    start_position: Sequence[float] | None = None,
+    start_heading: float | None = None,
+    start_pose: tuple[torch.Tensor, torch.Tensor] | None = None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The start pose: ``start_pose`` as given, else the standing pose at ``start_position``
+    (default: :data:`START_DISTANCE` from the object centre on its -x side) facing
+    ``start_heading`` (radians from +x; default: towards the object).
+
+    Args:
+        body: the body model; shape: (1, S).
+        centre: (3,) world object centre, meters.
+        start_position: (2,) ground position (x, y), meters.
+        start_heading: radians.
+        start_pose: ``(rotations (J, 3, 3), translation (3,))`` world frame.
+    Returns:
+        rotations (J, 3, 3) and translation (3,), float32.
+    """
+    if start_pose is not None:
+        if start_position is not None or start_heading is not None:
+            raise ValueError("pass start_pose or start_position/start_heading, not both (the "
+                             "pose already says where the body stands and faces).")
+        rot = torch.as_tensor(start_pose[0], dtype=torch.float32)
+        trans = torch.as_tensor(start_pose[1], dtype=torch.float32)
+        if tuple(rot.shape) != (body.num_joints, 3, 3) or tuple(trans.shape) != (3,):
+            raise ValueError(f"start_pose must be (rotations ({body.num_joints}, 3, 3), "
+                             f"translation (3,)), got {tuple(rot.shape)} and "
+                             f"{tuple(trans.shape)}.")
+        return rot, trans
+    if start_position is None:
+        xy = np.asarray(centre[:2], np.float64) - np.array([START_DISTANCE, 0.0])
+    else:
+        xy = np.asarray(start_position, np.float64).reshape(-1)
+        if xy.shape != (2,):
+            raise ValueError(f"start_position must be (x, y), got shape {xy.shape}.")
+    to_object = np.asarray(centre[:2], np.float64) - xy
+    if start_heading is None:
+        if np.linalg.norm(to_object) < 1e-6:
+            raise ValueError("the start position is under the object's centre; pass a "
+                             "start_position away from it.")
+        start_heading = math.atan2(to_object[1], to_object[0])
+    with torch.no_grad():
+        rot, trans = standing_pose(body, shape.to(body.dtype),
+                                   torch.as_tensor(xy[None], dtype=body.dtype),
+                                   torch.tensor([float(start_heading)], dtype=body.dtype))
+    return rot[0].float(), trans[0].float()
+
+
+def _models(body, gnet, mnet) -> tuple[GoalGraspModel, MotionModel, BodyModel]:
+    if isinstance(body, str):
+        given = gnet.body if isinstance(gnet, GoalGraspModel) else (
+            mnet.body if isinstance(mnet, MotionModel) else None)
+        body_model = given if given is not None and given.name == body else create_body(body)
+    elif isinstance(body, BodyModel):
+        body_model = body
+    else:
+        raise TypeError(f"body must be a backend name or a BodyModel, got {type(body).__name__}.")
+    if not isinstance(gnet, GoalGraspModel):
+        gnet = GoalGraspModel.load(gnet, body=body_model)
+    if not isinstance(mnet, MotionModel):
+        mnet = MotionModel.load(mnet, body=body_model)
+    for name, model in (("gnet", gnet), ("mnet", mnet)):
+        if model.body.name != body_model.name:
+            raise ValueError(f"{name} was trained for body {model.body.name!r}, not "
+                             f"{body_model.name!r}; pass models for the same backend.")
+    return gnet, mnet, body_model
+
+
+def generate(
+    object: ObjectMesh | str,
+    object_position: Sequence[float],
+    object_yaw: float = 0.0,
+    shape: torch.Tensor | Sequence[float] | None = None,
+    start_position: Sequence[float] | None = None,
+    start_heading: float | None = None,
+    start_pose: tuple[torch.Tensor, torch.Tensor] | None = None,
+    samples: int = 1,
+    seed: int = 0,
+    body: str | BodyModel = "anny",
+    gnet: GoalGraspModel | str | Path | None = None,
+    mnet: MotionModel | str | Path | None = None,
+    refine: bool = True,
+    progress: bool = True,
+    *,
+    rollout_config: RolloutConfig | None = None,
+    refine_config: MNetRefineConfig | None = None,
+    gnet_refine_config: GNetRefineConfig | None = None,
+) -> list[Motion]:
+    """Generate ``samples`` motions of a body walking up to an object and grasping it.
+
+    Args:
+        object: an :class:`~goalgrasp.objects.ObjectMesh` (canonical frame), a built-in name
+            (``"mug"``) or a mesh file path.
+        object_position: (3,) world position of the object's bottom centre, meters.
+        object_yaw: its rotation about +z, radians.
+        shape: (S,) body shape (default: the backend's average adult).
+        start_position: (2,) where the body starts (x, y), meters (module docstring).
+        start_heading: the direction it faces, radians from +x (default: the object).
+        start_pose: ``(rotations (J, 3, 3), translation (3,))`` instead of the two above.
+        samples: motions to generate (different goal grasps, same start).
+        seed: seed of the GNet draws (same seed, same motions).
+        body: backend name or model (must match the networks').
+        gnet: a :class:`GoalGraspModel`, a checkpoint path, or None (shipped weights).
+        mnet: a :class:`~goalgrasp.rollout.MotionModel`, a checkpoint path, or None
+            (``goalgrasp/weights/mnet_anny.pt``).
+        refine: run the GNet and MNet refinements (without them the motion ends where the
+            roll-out stopped).
+        progress: show the roll-out's progress bar.
+        rollout_config, refine_config, gnet_refine_config: stage settings.
+    Returns:
+        ``samples`` :class:`~goalgrasp.motion.Motion` objects (30 fps, world frame); each
+        ``meta`` holds the seed, the sample index, whether the roll-out reached the grasp
+        (and why it stopped), its network steps, the refinement's start frame and the stage
+        times (seconds).
+    Raises:
+        FileNotFoundError: missing default weights (the message says how to train them).
+        ValueError: bad inputs (one line saying what and how to fix it).
+    """
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+        raise ValueError(f"samples must be a positive int, got {samples!r}.")
+    gnet, mnet, body_model = _models(body, gnet, mnet)
+    obj = _object(object)
+    placed = place_object(obj, object_position, object_yaw)
+    centre = np.asarray(placed.centre, np.float64)
+    dev = mnet.device
+    shp = (body_model.default_shape()[0] if shape is None else torch.as_tensor(shape))
+    shp = shp.to(torch.float32).reshape(1, -1).cpu()
+    if shp.shape[1] != body_model.shape_dim:
+        raise ValueError(f"shape must have {body_model.shape_dim} values for "
+                         f"{body_model.name!r}, got {shp.shape[1]}.")
+    start_r, start_t = resolve_start(body_model, shp.to(body_model.device), centre,
+                                     start_position, start_heading, start_pose)
+    times: dict[str, float] = {}
+    clock = time.perf_counter()
+    goals = gnet.sample(obj, object_position, object_yaw, shape=shp[0],
+                        start_position=start_t[:2].cpu().numpy(), n=samples, seed=seed,
+                        refine=refine, refine_config=gnet_refine_config)
+    times["gnet_s"] = time.perf_counter() - clock
+    clock = time.perf_counter()
+    shapes = shp.to(dev).expand(samples, -1).contiguous()
+    goal_r, goal_t = goals.rotations.to(dev), goals.translation.to(dev)
+    goal = goal_context(mnet.body, goal_r, goal_t, shapes,
+                        torch.as_tensor(centre, dtype=torch.float32, device=dev)
+                        .expand(samples, 3).contiguous(), mnet.bps)
+    surface = gnet.object_data(obj)[0].to(dev)
+    poses = torch.as_tensor(placed.pose, device=dev).expand(samples, 4, 4)
+    res = rollout(mnet, start_r.to(dev).expand(samples, -1, -1, -1),
+                  start_t.to(dev).expand(samples, -1), shapes, goal, [surface] * samples,
+                  poses, rollout_config, progress=progress)
+    times["rollout_s"] = time.perf_counter() - clock
+    rot, trans, lengths = res.rotations, res.translation, res.lengths
+    start = torch.full_like(lengths, -1)
+    if refine:
+        clock = time.perf_counter()
+        ref = refine_motions(body_model, rot, trans, lengths, shapes, goal_r, goal_t,
+                             refine_config)
+        rot, trans, lengths, start = ref.rotations, ref.translation, ref.lengths, ref.start
+        times["mnet_refine_s"] = time.perf_counter() - clock
+    clock = time.perf_counter()
+    motions = []
+    for i in range(samples):
+        n = int(lengths[i])
+        motions.append(Motion.from_parameters(
+            body_model, rot[i, :n].float().cpu(), trans[i, :n].float().cpu(), shp[0], placed,
+            grasp_frame=n - 1, fps=mnet.fps,
+            meta={"seed": int(seed), "sample": i, "reached": bool(res.reached[i]),
+                  "stop_reason": res.stop_reason[i],
+                  "mnet_steps": int(res.steps[i]), "rollout_frames": int(res.lengths[i]),
+                  "refined": bool(refine), "refine_start": int(start[i]),
+                  "stage_seconds": dict(times)}))
+    times["motions_s"] = time.perf_counter() - clock
+    for m in motions:
+        m.meta["stage_seconds"] = dict(times)
+    return motions
