@@ -143,6 +143,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-open", action="store_true", help="write the file only")
     _add_common(p)
 
+    p = sub.add_parser("generate", help="motions walking up to an object and grasping it")
+    _add_placement(p)
+    p.add_argument("--samples", type=int, default=1, help="number of motions")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--body", choices=["anny", "smplx"], default="anny", help="body backend")
+    p.add_argument("--smplx-model", type=Path, default=None,
+                   help="SMPL-X model file or folder (with --body smplx)")
+    p.add_argument("--formats", default="npz,glb,html",
+                   help="comma-separated: npz, glb, bvh, mp4, html, amass (SMPL-X only)")
+    p.add_argument("--gnet", type=Path, default=None, help="a GNet checkpoint (default: shipped)")
+    p.add_argument("--mnet", type=Path, default=None, help="an MNet checkpoint (default: shipped)")
+    p.add_argument("--out", required=True, type=Path, help="output folder")
+    _add_common(p)
+
     p = sub.add_parser("grasp", help="goal grasps of a placed object by GNet (default weights)")
     _add_placement(p)
     p.add_argument("--samples", type=int, default=1, help="number of grasps")
@@ -246,6 +260,55 @@ def _cmd_pose(args: argparse.Namespace) -> None:
                  translation=translation[0].numpy(), shape=shape[0].numpy(),
                  body_model=np.array(body.name), object_pose=placed.pose)
     sys.stdout.write(f"wrote {args.out}/scene.glb, body.ply, object.ply, pose.npz\n")
+
+
+FORMATS = ("npz", "glb", "bvh", "mp4", "html", "amass")
+
+
+def _cmd_generate(args: argparse.Namespace) -> None:
+    import numpy as np
+
+    from goalgrasp.body import create_body
+    from goalgrasp.export import write_amass_npz, write_bvh, write_glb, write_video, write_viewer
+    from goalgrasp.motion import save_motion
+    from goalgrasp.pipeline import generate
+
+    formats = [f.strip().lower() for f in args.formats.split(",") if f.strip()]
+    unknown = [f for f in formats if f not in FORMATS]
+    if unknown or not formats:
+        raise ValueError(f"--formats: unknown {', '.join(unknown) or '(empty)'}; choose from "
+                         f"{', '.join(FORMATS)}")
+    if "amass" in formats and args.body != "smplx":
+        raise ValueError("--formats amass needs --body smplx (AMASS files are SMPL-X motions)")
+    if args.samples < 1:
+        raise ValueError(f"--samples must be at least 1, got {args.samples}")
+    obj = _load_cli_object(args.object, args.object_units)
+    obj_position = np.asarray(args.object_position or (0.6, 0.0, 0.8), dtype=np.float64)
+    start = args.start_position or _default_start(obj_position)
+    heading = None if args.start_yaw is None else math.radians(args.start_yaw)
+    body = (create_body("smplx", model_path=args.smplx_model) if args.body == "smplx"
+            else create_body("anny"))
+    motions = generate(obj, obj_position, math.radians(args.object_yaw), start_position=start,
+                       start_heading=heading, samples=args.samples, seed=args.seed, body=body,
+                       gnet=args.gnet, mnet=args.mnet, progress=not args.quiet)
+    writers = {
+        "npz": lambda path, m: save_motion(path, m),
+        "glb": lambda path, m: write_glb(path, m, body),
+        "bvh": lambda path, m: write_bvh(path, m, body),
+        "mp4": lambda path, m: write_video(path, m, progress=not args.quiet),
+        "html": lambda path, m: write_viewer(path, m),
+        "amass": lambda path, m: write_amass_npz(path, m, body),
+    }
+    suffix = {"npz": ".npz", "glb": ".glb", "bvh": ".bvh", "mp4": ".mp4", "html": ".html",
+              "amass": "_amass.npz"}
+    with _staging(args.out) as stage:
+        for i, motion in enumerate(motions):
+            stem = "motion" if len(motions) == 1 else f"motion_{i:03d}"
+            for fmt in formats:
+                writers[fmt](stage / f"{stem}{suffix[fmt]}", motion)
+    frames = ", ".join(str(m.num_frames) for m in motions)
+    sys.stdout.write(f"wrote {len(motions)} motion(s) ({frames} frames at 30 fps) to "
+                     f"{args.out}: {', '.join(formats)}\n")
 
 
 def _cmd_grasp(args: argparse.Namespace) -> None:
@@ -387,7 +450,7 @@ def _cmd_corpus(args: argparse.Namespace) -> None:
 
 COMMANDS = {"setup": _cmd_setup, "info": _cmd_info, "pose": _cmd_pose, "corpus": _cmd_corpus,
             "data": _cmd_data, "render": _cmd_render, "view": _cmd_view, "train": _cmd_train,
-            "grasp": _cmd_grasp}
+            "grasp": _cmd_grasp, "generate": _cmd_generate}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
