@@ -88,3 +88,9 @@ def test_generate_rejects_bad_formats_before_any_work(tmp_path, capsys):
     assert main(["generate", "--formats", "amass", "--out", str(tmp_path / "b")]) == 2
     assert "--body smplx" in capsys.readouterr().err
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+def test_corpus_motions_needs_a_grasp_corpus(tmp_path, capsys):
+    assert main(["corpus", "motions", "--grasps", str(tmp_path / "none"), "--n", "2",
+                 "--out", str(tmp_path / "m"), "--workers", "1"]) == 2
+    assert "goalgrasp corpus grasps" in capsys.readouterr().err
