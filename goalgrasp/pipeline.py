@@ -31,6 +31,7 @@ from goalgrasp.data.mnet_set import goal_context
 from goalgrasp.goal_grasp import GoalGraspModel
 from goalgrasp.motion import Motion
 from goalgrasp.objects import ObjectMesh, builtin_object, is_builtin, load_object, place_object
+from goalgrasp.refine.foot_contact import plant_feet
 from goalgrasp.refine.gnet_refine import GNetRefineConfig
 from goalgrasp.refine.mnet_refine import MNetRefineConfig, refine_motions
 from goalgrasp.rollout import MotionModel, RolloutConfig, rollout
@@ -137,6 +138,7 @@ def generate(
     refine: bool = True,
     progress: bool = True,
     *,
+    plant: bool = True,
     rollout_config: RolloutConfig | None = None,
     refine_config: MNetRefineConfig | None = None,
     gnet_refine_config: GNetRefineConfig | None = None,
@@ -160,6 +162,8 @@ def generate(
             (``goalgrasp/weights/mnet_anny.pt``).
         refine: run the GNet and MNet refinements (without them the motion ends where the
             roll-out stopped).
+        plant: after the refinements, pin the standing feet by moving the legs only
+            (:func:`goalgrasp.refine.foot_contact.plant_feet`; our addition to the paper).
         progress: show the roll-out's progress bar.
         rollout_config, refine_config, gnet_refine_config: stage settings.
     Returns:
@@ -212,11 +216,21 @@ def generate(
         rot, trans, lengths, start = ref.rotations, ref.translation, ref.lengths, ref.start
         times["mnet_refine_s"] = time.perf_counter() - clock
     clock = time.perf_counter()
+    planted = []
+    for i in range(samples):
+        n = int(lengths[i])
+        r_i, t_i = rot[i, :n], trans[i, :n]
+        if refine and plant:
+            # Our addition: pin the standing feet by moving the legs only (hand path kept).
+            r_i, t_i = plant_feet(body_model, r_i, t_i, shapes[i:i + 1], mnet.fps)
+        planted.append((r_i, t_i))
+    times["foot_planting_s"] = time.perf_counter() - clock
+    clock = time.perf_counter()
     motions = []
     for i in range(samples):
         n = int(lengths[i])
         motions.append(Motion.from_parameters(
-            body_model, rot[i, :n].float().cpu(), trans[i, :n].float().cpu(), shp[0], placed,
+            body_model, planted[i][0].float().cpu(), planted[i][1].float().cpu(), shp[0], placed,
             grasp_frame=n - 1, fps=mnet.fps,
             meta={"seed": int(seed), "sample": i, "reached": bool(res.reached[i]),
                   "stop_reason": res.stop_reason[i],
