@@ -40,6 +40,10 @@ __all__ = ["START_DISTANCE", "generate", "resolve_start"]
 
 #: Default horizontal distance from the start position to the object's centre, meters.
 START_DISTANCE = 1.0
+#: Accepted start distances (the models learned 0.5-3 m; a little beyond is allowed), meters.
+MIN_START_DISTANCE, MAX_START_DISTANCE = 0.3, 6.0
+#: Highest object centre a standing adult reaches, meters.
+MAX_OBJECT_HEIGHT = 1.8
 
 
 def _object(obj: ObjectMesh | str) -> ObjectMesh:
@@ -89,7 +93,16 @@ def resolve_start(
         xy = np.asarray(start_position, np.float64).reshape(-1)
         if xy.shape != (2,):
             raise ValueError(f"start_position must be (x, y), got shape {xy.shape}.")
+    if not np.isfinite(xy).all() or (start_heading is not None
+                                     and not math.isfinite(float(start_heading))):
+        raise ValueError(f"the start position and heading must be finite numbers, got "
+                         f"{xy.tolist()} and {start_heading}.")
     to_object = np.asarray(centre[:2], np.float64) - xy
+    distance = float(np.linalg.norm(to_object))
+    if start_position is not None and not MIN_START_DISTANCE <= distance <= MAX_START_DISTANCE:
+        raise ValueError(f"the start is {distance:.2f} m from the object; pass a start "
+                         f"position {MIN_START_DISTANCE}-{MAX_START_DISTANCE} m from it (the "
+                         "models learned starts of 0.5-3 m)")
     if start_heading is None:
         if np.linalg.norm(to_object) < 1e-6:
             raise ValueError("the start position is under the object's centre; pass a "
@@ -181,6 +194,11 @@ def generate(
     obj = _object(object)
     placed = place_object(obj, object_position, object_yaw)
     centre = np.asarray(placed.centre, np.float64)
+    if centre[2] > MAX_OBJECT_HEIGHT:
+        raise ValueError(f"the object's centre is {centre[2]:.2f} m high, out of a standing "
+                         f"person's reach; pass an object position up to about "
+                         f"{MAX_OBJECT_HEIGHT - (centre[2] - float(object_position[2])):.2f} m "
+                         "high (the models learned supports of 0-1.1 m)")
     dev = mnet.device
     shp = (body_model.default_shape()[0] if shape is None else torch.as_tensor(shape))
     shp = shp.to(torch.float32).reshape(1, -1).cpu()

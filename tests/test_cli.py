@@ -94,3 +94,19 @@ def test_corpus_motions_needs_a_grasp_corpus(tmp_path, capsys):
     assert main(["corpus", "motions", "--grasps", str(tmp_path / "none"), "--n", "2",
                  "--out", str(tmp_path / "m"), "--workers", "1"]) == 2
     assert "goalgrasp corpus grasps" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--object-position", "0.6", "0", "2.8"], "out of a standing person's reach"),
+    (["--object-position", "0.6", "0", "-0.2"], "under the floor"),
+    (["--object-position", "0.6", "0", "nan"], "finite"),
+    (["--start-position", "9", "0"], "0.3-6.0 m"),
+    (["--start-position", "nan", "0"], "finite"),
+])
+def test_generate_bad_placements_are_one_line_errors(anny_body, tmp_path, capsys, flags,
+                                                     message):
+    out = tmp_path / "o"
+    assert main(["generate", "--object", "mug", *flags, "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+    assert not out.exists() or not any(out.iterdir())
