@@ -151,7 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--smplx-model", type=Path, default=None,
                    help="SMPL-X model file or folder (with --body smplx)")
     p.add_argument("--formats", default="npz,glb,html",
-                   help="comma-separated: npz, glb, bvh, mp4, html, amass (SMPL-X only)")
+                   help="comma-separated: npz, glb, bvh, mp4, gif, html, amass (SMPL-X only)")
     p.add_argument("--gnet", type=Path, default=None, help="a GNet checkpoint (default: shipped)")
     p.add_argument("--mnet", type=Path, default=None, help="an MNet checkpoint (default: shipped)")
     p.add_argument("--out", required=True, type=Path, help="output folder")
@@ -262,7 +262,7 @@ def _cmd_pose(args: argparse.Namespace) -> None:
     sys.stdout.write(f"wrote {args.out}/scene.glb, body.ply, object.ply, pose.npz\n")
 
 
-FORMATS = ("npz", "glb", "bvh", "mp4", "html", "amass")
+FORMATS = ("npz", "glb", "bvh", "mp4", "gif", "html", "amass")
 
 
 def _cmd_generate(args: argparse.Namespace) -> None:
@@ -296,10 +296,12 @@ def _cmd_generate(args: argparse.Namespace) -> None:
         "glb": lambda path, m: write_glb(path, m, body),
         "bvh": lambda path, m: write_bvh(path, m, body),
         "mp4": lambda path, m: write_video(path, m, progress=not args.quiet),
+        "gif": lambda path, m: write_video(path, m, size=(320, 240), progress=not args.quiet),
         "html": lambda path, m: write_viewer(path, m),
         "amass": lambda path, m: write_amass_npz(path, m, body),
     }
-    suffix = {"npz": ".npz", "glb": ".glb", "bvh": ".bvh", "mp4": ".mp4", "html": ".html",
+    suffix = {"npz": ".npz", "glb": ".glb", "bvh": ".bvh", "mp4": ".mp4", "gif": ".gif",
+              "html": ".html",
               "amass": "_amass.npz"}
     with _staging(args.out) as stage:
         for i, motion in enumerate(motions):

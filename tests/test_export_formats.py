@@ -340,6 +340,15 @@ def test_video_is_an_mp4_of_every_frame(tmp_path, motion):
     assert offset[0] > 0 and offset[1] < 0 and offset[2] > 0
 
 
+def test_gif_preview_holds_every_frame(tmp_path, motion):
+    if find_ffmpeg() is None:
+        pytest.skip("no ffmpeg: pip install imageio-ffmpeg")
+    path = write_video(tmp_path / "m.gif", _frames(motion, 3), size=(64, 48), progress=False)
+    data = path.read_bytes()
+    assert data[:6] == b"GIF89a" and data.count(b"\x21\xf9\x04") == 3   # 3 frame headers
+    assert not [p for p in os.listdir(tmp_path) if p.startswith(".")]
+
+
 def test_video_falls_back_to_png_frames(tmp_path, motion, monkeypatch):
     import goalgrasp.export.video as video
 

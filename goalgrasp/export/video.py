@@ -91,10 +91,15 @@ def _encoder(ffmpeg: str) -> list[str]:
 def _encode(ffmpeg: str, path: Path, frames: Iterator[np.ndarray], size: tuple[int, int],
             fps: float) -> None:
     tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix or '.mp4'}")
+    if path.suffix.lower() == ".gif":
+        # One palette for the whole clip (ffmpeg's palettegen/paletteuse): clean colours.
+        codec = ["-vf", "split[a][b];[a]palettegen[p];[b][p]paletteuse"]
+    else:
+        codec = ["-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", *_encoder(ffmpeg), "-pix_fmt",
+                 "yuv420p", "-movflags", "+faststart"]
     command = [ffmpeg, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
-               "-s", f"{size[0]}x{size[1]}", "-r", f"{fps:g}", "-i", "-", "-an",
-               "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", *_encoder(ffmpeg), "-pix_fmt", "yuv420p",
-               "-movflags", "+faststart", str(tmp)]
+               "-s", f"{size[0]}x{size[1]}", "-r", f"{fps:g}", "-i", "-", "-an", *codec,
+               str(tmp)]
     proc = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE)
     try:
@@ -120,10 +125,11 @@ def _encode(ffmpeg: str, path: Path, frames: Iterator[np.ndarray], size: tuple[i
 def write_video(path: str | os.PathLike[str], motion: Motion, fps: float = 30.0,
                 size: tuple[int, int] = (640, 480), camera: Camera | None = None, *,
                 supersample: int = 1, progress: bool = True) -> Path:
-    """Render ``motion`` and write it as an mp4 (atomically).
+    """Render ``motion`` and write it as an mp4, or an animated GIF when ``path`` ends in
+    ``.gif`` (atomically).
 
     Args:
-        path: destination ``*.mp4``; its folder must exist.
+        path: destination ``*.mp4`` or ``*.gif``; its folder must exist.
         motion: the motion.
         fps: playback frame rate (the motion's frames are not resampled).
         size: (width, height) in pixels; odd sizes are padded by one pixel for H.264.
