@@ -83,8 +83,8 @@ def test_grasp_writes_a_shipped_gnet_grasp_of_the_object(anny_body, tmp_path, ca
 
 
 def test_generate_rejects_bad_formats_before_any_work(tmp_path, capsys):
-    assert main(["generate", "--formats", "npz,gif", "--out", str(tmp_path / "a")]) == 2
-    assert "gif" in capsys.readouterr().err
+    assert main(["generate", "--formats", "npz,avi", "--out", str(tmp_path / "a")]) == 2
+    assert "avi" in capsys.readouterr().err
     assert main(["generate", "--formats", "amass", "--out", str(tmp_path / "b")]) == 2
     assert "--body smplx" in capsys.readouterr().err
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()

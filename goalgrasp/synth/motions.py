@@ -133,9 +133,9 @@ def synthesize_motion(
         torch.tensor([start.heading], dtype=dtype))
     regions = body.regions
     soles = [regions.left_sole, regions.right_sole]
-    ids = torch.cat(soles)
-    sole_pos = [torch.searchsorted(ids.sort().values, s) for s in soles]
-    rest = body.rest(shape, vertex_ids=ids.sort().values)
+    ids = torch.cat(soles).sort().values
+    sole_pos = [torch.searchsorted(ids, s.contiguous()) for s in soles]
+    rest = body.rest(shape, vertex_ids=ids)
     with torch.no_grad():
         s_out = body.pose(rest, start_rot, start_trans)
         g_out = body.pose(rest, goal_rot, goal_trans)
