@@ -187,10 +187,16 @@ def check_body(checkpoint: Checkpoint, body: BodyModel | str, label: str = "chec
 
 
 def export_weights(
-    source: str | os.PathLike[str], destination: str | os.PathLike[str]
+    source: str | os.PathLike[str], destination: str | os.PathLike[str], half: bool = False
 ) -> Path:
     """Copy a checkpoint without its optimiser, scheduler and RNG states (a file to ship,
-    about a third of a training checkpoint); ``load_checkpoint`` reads it the same way."""
+    about a third of a training checkpoint); ``load_checkpoint`` reads it the same way.
+
+    ``half`` stores the floating-point weights as float16 (half the size again);
+    ``load_state_dict`` casts them back to the model's float32 on loading."""
     ckpt = load_checkpoint(source)
     ckpt.optimizer_state = ckpt.scheduler_state = ckpt.rng_state = None
+    if half:
+        ckpt.model_state = {k: v.half() if v.is_floating_point() else v
+                            for k, v in ckpt.model_state.items()}
     return save_checkpoint(destination, ckpt)
