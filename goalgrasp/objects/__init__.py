@@ -11,6 +11,7 @@ from goalgrasp.objects.mesh import (
     PlacedObject,
     load_object,
     make_object,
+    place_at_pose,
     place_object,
     sample_surface,
 )
@@ -27,6 +28,7 @@ __all__ = [
     "is_builtin",
     "load_object",
     "make_object",
+    "place_at_pose",
     "place_object",
     "sample_surface",
 ]

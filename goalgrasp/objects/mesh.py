@@ -310,6 +310,13 @@ def place_object(
     )
 
 
+def place_at_pose(obj: ObjectMesh, pose: np.ndarray) -> PlacedObject:
+    """:func:`place_object` from a stored (4, 4) object-to-world pose (a yaw and a position,
+    as :func:`place_object` writes it, e.g. a sequence's ``object_pose[t]``)."""
+    pose = np.asarray(pose)
+    return place_object(obj, pose[:3, 3], float(np.arctan2(pose[1, 0], pose[0, 0])))
+
+
 def _as_arrays(mesh: ObjectMesh | PlacedObject | tuple[np.ndarray, np.ndarray]):
     """(vertices float64 (N,3), faces int64 (M,3)) from any accepted mesh form."""
     if isinstance(mesh, ObjectMesh | PlacedObject):

@@ -279,7 +279,7 @@ def _pictures(out: Path, shown: list, gso_dir: str | None) -> None:
         render,
         save_png,
     )
-    from goalgrasp.objects import place_object
+    from goalgrasp.objects import place_at_pose
 
     body = create_body("anny")
     images = []
@@ -287,7 +287,7 @@ def _pictures(out: Path, shown: list, gso_dir: str | None) -> None:
         seq = load_sequence(out / file)
         obj = resolve_object(seq, gso_dir=gso_dir)
         pose = seq.object_pose[0]
-        placed = place_object(obj, pose[:3, 3], float(np.arctan2(pose[1, 0], pose[0, 0])))
+        placed = place_at_pose(obj, pose)
         with torch.no_grad():
             v = body(torch.as_tensor(seq.rotations), torch.as_tensor(seq.translation),
                      torch.as_tensor(seq.shape)[None]).vertices[0].numpy()

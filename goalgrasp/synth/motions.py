@@ -23,7 +23,7 @@ from goalgrasp.body.base import BodyModel
 from goalgrasp.body.standing import standing_pose
 from goalgrasp.data.sequence import Sequence
 from goalgrasp.evaluate.metrics import foot_sliding, ground_contact, max_vertex_speed
-from goalgrasp.objects import ObjectSurface, place_object
+from goalgrasp.objects import ObjectSurface, place_at_pose
 from goalgrasp.synth.gate import grasp_gate
 from goalgrasp.synth.motion_solve import MotionSolveConfig, body_yaw, footprints, solve_motion
 from goalgrasp.synth.walk_plan import FPS, PlanConfig, plan_motion
@@ -177,6 +177,7 @@ def synthesize_motion(
 
 
 def _object_centre(object_mesh, pose: np.ndarray) -> np.ndarray:
+    """The canonical bounding-box centre carried by ``pose`` (the look-at point)."""
     lo, hi = object_mesh.vertices.min(0), object_mesh.vertices.max(0)
     return pose[:3, :3] @ ((lo + hi) / 2) + pose[:3, 3]
 
@@ -210,8 +211,7 @@ def motion_gate(body: BodyModel, seq: Sequence, object_mesh, config: MotionConfi
     if speed > cfg.max_speed:
         reasons.append("too fast")
     g = seq.grasp_frame
-    pose = seq.object_pose[g]
-    placed = place_object(object_mesh, pose[:3, 3], float(np.arctan2(pose[1, 0], pose[0, 0])))
+    placed = place_at_pose(object_mesh, seq.object_pose[g])
     sup = seq.support
     as_t = lambda x: torch.as_tensor(np.asarray(x, np.float64), dtype=dtype)  # noqa: E731
     gate = grasp_gate(body, rot[g:g + 1], trans[g:g + 1], shape,
