@@ -241,6 +241,14 @@ def test_checkpoint_round_trip_gives_identical_outputs(tmp_path, run, anny_body)
     assert small.stat().st_size < 0.5 * (out / "checkpoints" / "best.pt").stat().st_size
     shipped = GoalGraspModel.load(small, body=anny_body).net
     assert torch.equal(shipped.decode(z, *cond).translation, a.translation)
+    # float16 storage: smaller again, loads into the float32 network, nearly the same output.
+    half = export_weights(out / "checkpoints" / "best.pt", tmp_path / "half.pt", half=True)
+    assert half.stat().st_size < 0.6 * small.stat().st_size
+    halved = GoalGraspModel.load(half, body=anny_body).net
+    assert next(halved.parameters()).dtype == torch.float32
+    with torch.no_grad():
+        assert_close(halved.decode(z, *cond).translation, a.translation.detach(), 5e-3,
+                     "float16 weights")
 
 
 def test_wrong_backend_and_corrupt_checkpoint_errors(tmp_path, run, anny_body):
