@@ -1,10 +1,14 @@
 """Renderer timings: a synthetic 27k-triangle body + a 5k-triangle object + table + ground.
 
     python benchmarks/bench_render.py [OUT_DIR] [--frames 20] [--size 640x480] [--anny]
+                                      [--hand-view]
 
 Prints median and best wall-clock milliseconds per frame, and median CPU milliseconds of the
 rendering thread, for several settings and writes
 ``render_bench.png`` (and ``render_views.png``, a two-view grid) to OUT_DIR (default /tmp).
+``--hand-view`` also times video frames as ``write_video`` renders them (body, object and
+ground through ``render_frames``) without and with the hand close-up inset, and writes one such
+frame as ``render_hand_view.png``.
 The "body" is built from trimesh primitives (head, torso, limbs: watertight, so it is drawn with
 back-face culling like the real body); ``--anny`` renders the real Anny body standing instead
 (needs a built Anny cache; see the README).
@@ -31,6 +35,8 @@ from goalgrasp.export import (
     render,
     save_png,
 )
+from goalgrasp.export.video import default_camera, hand_camera, inset_size, render_frames
+from goalgrasp.motion import Motion
 
 SKIN, OBJECT = (0.85, 0.66, 0.55), (0.25, 0.45, 0.8)
 
@@ -87,6 +93,23 @@ def scene(use_anny: bool) -> tuple[list[MeshItem], np.ndarray]:
     return items, np.concatenate([verts, obj.vertices])
 
 
+def still_motion(items: list[MeshItem]) -> Motion:
+    """One-frame Motion of the scene's body and object (no table; the body faces -y, so an
+    identity root rotation is its heading); the right hand: vertices within 10 cm of the most
+    forward one."""
+    body, obj = items[0], items[1]
+    verts = np.asarray(body.vertices, np.float32)
+    tip = verts[np.argmin(verts[:, 1])]
+    hand = np.nonzero(np.linalg.norm(verts - tip, axis=1) < 0.10)[0]
+    top = np.nonzero(verts[:, 2] > verts[:, 2].max() - 0.15)[0]
+    head = [top[np.argmax(verts[top, 1])], top[np.argmin(verts[top, 1])]]  # back, front
+    return Motion(fps=30.0, vertices=verts[None], faces=body.faces, joints=np.zeros((1, 1, 3)),
+                  joint_names=["root"], parents=[-1], rotations=np.eye(3)[None, None],
+                  translation=np.zeros((1, 3)), shape=np.zeros(1), body_model="anny",
+                  object_vertices=obj.vertices, object_faces=obj.faces, object_pose=np.eye(4),
+                  right_hand_vertex_ids=hand, head_vertex_ids=head, grasp_frame=0)
+
+
 def time_frames(fn, frames: int) -> tuple[float, float, float]:
     """Median and best wall-clock ms per frame, and median CPU ms of this thread (less sensitive
     to other processes sharing the cores)."""
@@ -106,6 +129,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--frames", type=int, default=20)
     parser.add_argument("--size", default="640x480")
     parser.add_argument("--anny", action="store_true", help="render the real Anny body")
+    parser.add_argument("--hand-view", action="store_true",
+                        help="also time video frames without and with the hand close-up inset")
     args = parser.parse_args(argv)
     width, height = (int(v) for v in args.size.split("x"))
     items, points = scene(args.anny)
@@ -122,6 +147,15 @@ def main(argv: list[str] | None = None) -> int:
         ("same as first, 2x supersampling", lambda: render(items, cam, ground=ground,
                                                            supersample=2)),
     ]
+    if args.hand_view:
+        motion = still_motion(items)
+        video_cam = default_camera(motion, (width, height))
+        hand_cam = hand_camera(motion, inset_size((width, height)))
+        cases += [
+            ("video frame (render_frames)", lambda: next(render_frames(motion, video_cam))),
+            ("video frame + hand-view inset", lambda: next(render_frames(motion, video_cam,
+                                                                         hand=hand_cam))),
+        ]
     for name, fn in cases:
         frames = args.frames if "2x" not in name else max(3, args.frames // 4)
         median, best, cpu = time_frames(fn, frames)
@@ -137,6 +171,10 @@ def main(argv: list[str] | None = None) -> int:
     views.append(render(items, close, ground=ground))
     save_png(out / "render_views.png", image_grid(views, cols=3, pad=4))
     print(f"wrote {path} and {out / 'render_views.png'}")
+    if args.hand_view:
+        frame = save_png(out / "render_hand_view.png",
+                         next(render_frames(motion, video_cam, hand=hand_cam)))
+        print(f"wrote {frame}")
     return 0
 
 

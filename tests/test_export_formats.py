@@ -363,6 +363,50 @@ def test_video_falls_back_to_png_frames(tmp_path, motion, monkeypatch):
         write_video(tmp_path / "m.mp4", motion, fps=0)
 
 
+def test_hand_view_insets_a_close_up_and_keeps_the_size(motion):
+    from goalgrasp.export.video import hand_camera, inset_size, render_frames
+
+    short = _frames(motion, 2)  # grasp at frame 1: the right arm raised forward
+    size = (160, 120)
+    camera = default_camera(short, size)
+    w, h = inset_size(size)
+    hand = hand_camera(short, (w, h))
+    plain = list(render_frames(short, camera))
+    both = list(render_frames(short, camera, hand=hand))
+    for a, b in zip(plain, both, strict=True):
+        assert a.shape == b.shape == (120, 160, 3)
+        rows, cols = np.nonzero(np.abs(a.astype(int) - b).max(-1))
+        assert len(rows) > w * h / 2  # the inset replaced a corner...
+        assert cols.min() >= 160 - 2 - w - 2 and rows.max() < 2 + h + 2  # ...and nothing else
+    # The close-up shows the hand at the grasp much larger, relative to the picture, than the
+    # whole view does, and it is drawn (skin pixels in the inset).
+    inset = both[1][2:2 + h, 160 - 2 - w:160 - 2]
+    hand_ids = short.right_hand_vertex_ids
+    extent = np.ptp(camera.project(short.vertices[1, hand_ids])[0], axis=0) / size
+    close = np.ptp(hand.project(short.vertices[1, hand_ids])[0], axis=0) / (w, h)
+    assert close.max() > 3 * extent.max() and _skin(inset).mean() > 0.05
+    with pytest.raises(ValueError, match="build it with size=inset_size"):
+        next(render_frames(short, camera, hand=hand_camera(short, size)))
+
+
+def test_video_with_hand_view_keeps_its_size(tmp_path, motion):
+    if find_ffmpeg() is None:
+        pytest.skip("no ffmpeg: pip install imageio-ffmpeg")
+    import imageio_ffmpeg
+
+    short = _frames(motion, 2)
+    videos = {}
+    for hand_view in (False, True):
+        path = write_video(tmp_path / f"m{int(hand_view)}.mp4", short, size=(96, 72),
+                           hand_view=hand_view, progress=False)
+        reader = imageio_ffmpeg.read_frames(str(path))
+        assert next(reader)["size"] == (96, 72)
+        videos[hand_view] = np.stack([np.frombuffer(f, np.uint8) for f in reader])
+    assert videos[True].shape == videos[False].shape == (2, 72 * 96 * 3)
+    diff = np.abs(videos[True].astype(int) - videos[False]).reshape(2, 72, 96, 3).max(-1)
+    assert diff[:, :30, 55:].mean() > 10 * max(diff[:, 40:, :40].mean(), 0.1)  # the corner
+
+
 def _frames(motion, count):
     import dataclasses
 
@@ -392,11 +436,24 @@ def decode_positions(data: dict) -> np.ndarray:
             * q.transpose(0, 2, 1))
 
 
+_THREE_SCRIPT = re.compile(r'<script id="three-bundle">\n(.*?)\n</script>', re.S)
+
+
 @pytest.mark.parametrize("compress", [True, False])
 def test_viewer_is_self_contained_and_holds_the_motion(tmp_path, motion, compress):
+    from importlib import resources
+
     path = write_viewer(tmp_path / "m.html", motion, compress=compress)
     html = path.read_text()
-    assert not re.search(r"https?://|<link|\bsrc\s*=|@import", html)
+    # three.js is inlined as built; its one URL is the XHTML namespace name, never fetched.
+    found = _THREE_SCRIPT.search(html)
+    assets = resources.files("goalgrasp.export") / "assets"
+    assert found and found.group(1) == (assets / "three.bundle.min.js").read_text()
+    assert set(re.findall(r"https?://[^\s\"'`)]+", found.group(1))) <= {
+        "http://www.w3.org/1999/xhtml"}
+    assert "Three.js Authors" in found.group(1) and (assets / "THREE_LICENSE").is_file()
+    page = html[:found.start(1)] + html[found.end(1):]
+    assert not re.search(r"https?://|<link|\bsrc\s*=|@import|\bimport\s*\(", page)
     data = _embedded(html)
     assert (data["frames"], data["grasp_frame"], data["fps"]) == (12, 11, 30.0)
     step = np.asarray(data["body"]["step"])
@@ -421,6 +478,10 @@ def test_viewer_data_escapes_the_title(motion):
     html = viewer_html(motion, title="</script><b>mug</b>")
     assert "</script><b>" not in html and _embedded(html)["title"] == "</script><b>mug</b>"
     assert viewer_data(motion)["title"] == "mug"
+    # A title that looks like a placeholder is not expanded (the page is filled in one pass).
+    html = viewer_html(motion, title="@THREE@ @SCRIPT@")
+    assert html.count("window.OrbitControls=") == 1 and _embedded(html)["title"] == (
+        "@THREE@ @SCRIPT@")
 
 
 def _chromium() -> str | None:
@@ -431,34 +492,120 @@ def _chromium() -> str | None:
     return None
 
 
+_DECODE_PNG = """async (b64) => {
+  const bytes = Uint8Array.from(atob(b64), (c) => c.charCodeAt(0));
+  const bitmap = await createImageBitmap(new Blob([bytes], { type: "image/png" }),
+    { colorSpaceConversion: "none", premultiplyAlpha: "none" });
+  const ctx = new OffscreenCanvas(bitmap.width, bitmap.height).getContext("2d");
+  ctx.drawImage(bitmap, 0, 0);
+  const px = ctx.getImageData(0, 0, bitmap.width, bitmap.height).data;
+  let text = "";
+  for (let i = 0; i < px.length; i += 8192) {
+    text += String.fromCharCode.apply(null, px.subarray(i, i + 8192));
+  }
+  return [bitmap.width, bitmap.height, btoa(text)];
+}"""
+
+
+def _pixels(decoder, png: bytes) -> np.ndarray:
+    """(H, W, 3) uint8 of a PNG screenshot, decoded by the browser (no imaging package)."""
+    w, h, raw = decoder.evaluate(_DECODE_PNG, base64.b64encode(png).decode("ascii"))
+    return np.frombuffer(base64.b64decode(raw), np.uint8).reshape(h, w, 4)[..., :3]
+
+
+def _skin(image: np.ndarray) -> np.ndarray:
+    """(H, W) bool: pixels of the body's skin colour (red well above blue; the background,
+    grid and shadow are grey, the object blue)."""
+    rgb = image.astype(np.int32)
+    return (rgb[..., 0] - rgb[..., 2] > 35) & (rgb[..., 0] > 60)
+
+
 def test_viewer_renders_in_headless_chromium(tmp_path, motion):
     """Runs where playwright (PyPI) and a Chromium are installed; skips otherwise."""
-    sync_api = pytest.importorskip("playwright.sync_api")
+    from goalgrasp.export.camera import look_at_camera
+
+    try:
+        from playwright import sync_api
+    except ImportError:
+        pytest.skip("no playwright: pip install playwright (it uses the system Chromium)")
     browser_path = _chromium()
     if browser_path is None:
         pytest.skip("no Chromium found (apt-get install chromium, or set GOALGRASP_CHROMIUM)")
     path = write_viewer(tmp_path / "m.html", motion)
+    width, height = 480, 360
     args = ["--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
             "--enable-unsafe-swiftshader", "--disable-background-networking",
             "--disable-component-update", "--disable-sync", "--no-first-run"]
+    viewer = "window.goalgraspViewer"
     with sync_api.sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=browser_path, args=args)
         try:
-            page = browser.new_page(viewport={"width": 480, "height": 360})
+            page = browser.new_page(viewport={"width": width, "height": height})
             errors, requests = [], []
             page.on("pageerror", lambda e: errors.append(str(e)))
             page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
             page.on("request", lambda r: requests.append(r.url))
             page.goto(path.as_uri())
-            page.wait_for_function("window.goalgraspViewer.ready || window.goalgraspViewer.error",
-                                   timeout=30000)
-            assert page.evaluate("window.goalgraspViewer.error") is None
-            page.evaluate("window.goalgraspViewer.setFrame(7)")
-            shown = np.array([page.evaluate(f"window.goalgraspViewer.vertex({i})")
-                              for i in (0, 5000, 13000)])
-            picture = page.screenshot()
+            page.wait_for_function(f"{viewer}.ready || {viewer}.error", timeout=60000)
+            assert page.evaluate(f"{viewer}.error") is None
+            revision = page.evaluate("[window.THREE.REVISION, typeof window.OrbitControls]")
+            page.evaluate(f"{viewer}.setFrame(7)")
+            shown = np.array([page.evaluate(f"{viewer}.vertex({i})") for i in (0, 5000, 13000)])
+            page.wait_for_timeout(100)  # a redraw after setFrame (next animation frame)
+            frame7 = page.screenshot()
+            page.evaluate(f"{viewer}.setFrame(0)")
+            page.wait_for_timeout(100)
+            frame0 = page.screenshot()
+            # Orbit with a drag (OrbitControls), then R resets the view.
+            page.mouse.move(240, 150)
+            page.mouse.down()
+            page.mouse.move(330, 170, steps=5)
+            page.mouse.up()
+            page.wait_for_timeout(100)
+            orbited = page.screenshot()
+            page.keyboard.press("r")
+            page.wait_for_timeout(100)
+            reset = page.screenshot()
+            decoder = browser.new_page()
+            images = {k: _pixels(decoder, v) for k, v in (("frame7", frame7), ("frame0", frame0),
+                                                          ("orbited", orbited), ("reset", reset))}
         finally:
             browser.close()
     assert errors == [] and requests == [path.as_uri()]
+    assert revision[0].isdigit() and revision[1] == "function"  # three.js draws the page
     assert np.abs(shown - motion.vertices[7, [0, 5000, 13000]]).max() < 1e-4
-    assert len(picture) > 5000  # a PNG with content, not a blank page
+
+    # Body vertices projected with the project's camera from the embedded view land on skin
+    # pixels (3x3 neighbourhood: silhouette vertices are anti-aliased), and skin lies only
+    # near the body's projected extent.
+    view = viewer_data(motion)["view"]
+    camera = look_at_camera(view["target"], view["distance"], view["azimuth_deg"],
+                            view["elevation_deg"], fov_deg=view["fov_deg"], width=width,
+                            height=height)
+    for t, name in ((7, "frame7"), (0, "frame0")):
+        image = images[name]
+        assert image.shape == (height, width, 3)
+        skin = _skin(image)
+        xy, depth = camera.project(motion.vertices[t][::97])
+        keep = (depth > 0) & (xy[:, 0] > 2) & (xy[:, 0] < width - 3) & (xy[:, 1] > 45) & (
+            xy[:, 1] < height - 60)  # clear of the help text and the control bar
+        assert keep.sum() > 50
+        j, i = np.floor(xy[keep]).astype(int).T
+        near = np.zeros(len(i), bool)
+        for di in (-1, 0, 1):
+            for dj in (-1, 0, 1):
+                near |= skin[i + di, j + dj]
+        assert near.mean() > 0.95, f"{name}: {near.mean():.0%} of body vertices on skin pixels"
+        xy_all, _ = camera.project(motion.vertices[t])
+        lo, hi = np.floor(xy_all.min(0)).astype(int) - 3, np.ceil(xy_all.max(0)).astype(int) + 3
+        outside = skin.copy()
+        outside[max(lo[1], 0):hi[1], max(lo[0], 0):hi[0]] = False
+        assert outside.sum() < 20, f"{name}: {outside.sum()} skin pixels away from the body"
+
+    # Scrubbing changes the picture; orbiting changes it; R brings the first view back.
+    def changed(a, b):
+        return (np.abs(a.astype(int) - b.astype(int)).max(-1) > 24).mean()
+
+    assert changed(images["frame7"], images["frame0"]) > 0.01
+    assert changed(images["orbited"], images["frame0"]) > 0.02
+    assert changed(images["reset"], images["frame0"]) < 0.001

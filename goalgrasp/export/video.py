@@ -6,6 +6,12 @@ every body vertex of every frame and the object, looking from the front-right of
 heading at the grasp frame (45 degrees to its right, 15 degrees above), so the right hand
 reaching is seen.
 
+Hand view (``write_video(..., hand_view=True)``): a second fixed camera, :func:`hand_camera`,
+frames the right hand (``motion.right_hand_vertex_ids``) as it is at ``motion.grasp_frame``,
+closer and from higher up on the body's right; its picture is inset in the top-right corner of
+every frame (:data:`HAND_INSET` of the width and height, with a thin dark border), so the
+output keeps its size. It costs one more render per frame, over fewer pixels.
+
 Encoding: H.264 (``libx264``, ``yuv420p``, CRF 20; MPEG-4 part 2 if that encoder is missing)
 in an ``.mp4``, through the ffmpeg binary that the PyPI package ``imageio-ffmpeg`` ships, or
 an ``ffmpeg`` on ``PATH``. With neither, the frames are written as PNG files into a folder
@@ -31,9 +37,13 @@ from goalgrasp.export.png import save_png
 from goalgrasp.export.render import Ground, MeshItem, render
 from goalgrasp.motion import Motion
 
-__all__ = ["write_video", "render_frames", "default_camera", "find_ffmpeg"]
+__all__ = ["write_video", "render_frames", "default_camera", "hand_camera", "inset_size",
+           "find_ffmpeg", "HAND_INSET"]
 
 SKIN, OBJECT = (0.85, 0.66, 0.55), (0.25, 0.45, 0.8)
+#: Width and height of the hand-view inset as a fraction of the frame's.
+HAND_INSET = 0.36
+_BORDER, _BORDER_RGB = 2, (60, 60, 60)  # inset border: pixels, colour
 
 
 def find_ffmpeg() -> str | None:
@@ -67,14 +77,72 @@ def default_camera(motion: Motion, size: tuple[int, int] = (640, 480),
                         width=int(size[0]), height=int(size[1]), margin=0.06)
 
 
+def inset_size(size: tuple[int, int]) -> tuple[int, int]:
+    """(width, height) in pixels of the hand-view inset in a frame of ``size`` (width, height)."""
+    return max(2, round(size[0] * HAND_INSET)), max(2, round(size[1] * HAND_INSET))
+
+
+def hand_camera(motion: Motion, size: tuple[int, int] = (230, 173),
+                azimuth_offset_deg: float = -70.0, elevation_deg: float = 35.0,
+                fov_deg: float = 40.0, pad: float = 0.04) -> Camera:
+    """A fixed close-up camera on the right hand as it is at the grasp frame.
+
+    Args:
+        motion: the motion (``right_hand_vertex_ids`` and ``grasp_frame`` are used).
+        size: (width, height) in pixels, by default the inset of a 640x480 frame
+            (:func:`inset_size`).
+        azimuth_offset_deg: camera direction relative to the body's heading at the grasp
+            frame, degrees counter-clockwise (0: in front, facing the body; -90: its right).
+        elevation_deg: degrees above the horizontal.
+        fov_deg: vertical field of view, degrees.
+        pad: meters added on every side of the hand's bounding box, so that the grasped part
+            of the object is seen around it.
+    """
+    hand = motion.vertices[motion.grasp_frame, motion.right_hand_vertex_ids]  # (K, 3)
+    if len(hand) == 0:
+        raise ValueError("the motion has no right-hand vertices (right_hand_vertex_ids is "
+                         "empty); render it without hand_view.")
+    lo, hi = hand.min(0) - pad, hand.max(0) + pad
+    box = np.stack(np.meshgrid(*zip(lo, hi, strict=True), indexing="ij"), -1).reshape(-1, 3)
+    heading = math.degrees(motion.heading(motion.grasp_frame))
+    return frame_points(np.concatenate([hand, box]), heading + azimuth_offset_deg,
+                        elevation_deg, fov_deg=fov_deg, width=int(size[0]),
+                        height=int(size[1]), margin=0.02)
+
+
+def _paste_inset(image: np.ndarray, inset: np.ndarray) -> np.ndarray:
+    """Put ``inset`` (h, w, 3) in the top-right corner of ``image`` (H, W, 3), framed."""
+    h, w = inset.shape[:2]
+    gap = max(_BORDER, image.shape[1] // 80)  # from the top and right edges
+    y, x = gap, image.shape[1] - gap - w
+    image[max(y - _BORDER, 0):y + h + _BORDER, max(x - _BORDER, 0):x + w + _BORDER] = _BORDER_RGB
+    image[y:y + h, x:x + w] = inset
+    return image
+
+
 def render_frames(motion: Motion, camera: Camera, *, supersample: int = 1,
-                  ground: Ground | None = None) -> Iterator[np.ndarray]:
-    """Yield one (H, W, 3) uint8 image per frame of ``motion`` seen from ``camera``."""
+                  ground: Ground | None = None,
+                  hand: Camera | None = None) -> Iterator[np.ndarray]:
+    """Yield one (H, W, 3) uint8 image per frame of ``motion`` seen from ``camera``.
+
+    ``hand``: a second camera (e.g. :func:`hand_camera`) whose picture, of its own size (at
+    most :func:`inset_size` of ``camera``'s, so that it fits), is inset in the top-right corner.
+    """
     ground = Ground() if ground is None else ground
+    if hand is not None:
+        fits = inset_size((camera.width, camera.height))
+        if hand.width > fits[0] or hand.height > fits[1]:
+            raise ValueError(f"the hand camera is {hand.width}x{hand.height} pixels but the "
+                             f"inset of a {camera.width}x{camera.height} frame holds at most "
+                             f"{fits[0]}x{fits[1]}; build it with size=inset_size(...).")
     obj = MeshItem(motion.object_vertices, motion.object_faces, OBJECT, smooth=False)
     for t in range(motion.num_frames):
         body = MeshItem(motion.vertices[t], motion.faces, SKIN, cull_back=True)
-        yield render([body, obj], camera, ground=ground, supersample=supersample)
+        image = render([body, obj], camera, ground=ground, supersample=supersample)
+        if hand is not None:
+            inset = render([body, obj], hand, ground=ground, supersample=supersample)
+            image = _paste_inset(image, inset)
+        yield image
 
 
 def _encoder(ffmpeg: str) -> list[str]:
@@ -124,7 +192,7 @@ def _encode(ffmpeg: str, path: Path, frames: Iterator[np.ndarray], size: tuple[i
 
 def write_video(path: str | os.PathLike[str], motion: Motion, fps: float = 30.0,
                 size: tuple[int, int] = (640, 480), camera: Camera | None = None, *,
-                supersample: int = 1, progress: bool = True) -> Path:
+                supersample: int = 1, hand_view: bool = False, progress: bool = True) -> Path:
     """Render ``motion`` and write it as an mp4, or an animated GIF when ``path`` ends in
     ``.gif`` (atomically).
 
@@ -136,6 +204,8 @@ def write_video(path: str | os.PathLike[str], motion: Motion, fps: float = 30.0,
         camera: the view; None uses :func:`default_camera` (its size is then ``size``;
             a given camera's own width and height win).
         supersample: anti-aliasing factor of the renderer (1-4; 2 is four times slower).
+        hand_view: inset a close-up of the right hand at the grasp (:func:`hand_camera`) in
+            the top-right corner of every frame (module docstring); the size is unchanged.
         progress: show a tqdm progress bar on stderr.
     Returns:
         The mp4 path, or the PNG frames folder when no ffmpeg is found.
@@ -147,7 +217,8 @@ def write_video(path: str | os.PathLike[str], motion: Motion, fps: float = 30.0,
         raise ValueError(f"size must be (width, height) of at least 2 pixels, got {size}.")
     motion.validate()
     camera = default_camera(motion, size) if camera is None else camera
-    frames = render_frames(motion, camera, supersample=supersample)
+    hand = hand_camera(motion, inset_size((camera.width, camera.height))) if hand_view else None
+    frames = render_frames(motion, camera, supersample=supersample, hand=hand)
     frames = tqdm(frames, total=motion.num_frames, desc="rendering", unit="frame",
                   disable=not progress, leave=False)
     ffmpeg = find_ffmpeg()
