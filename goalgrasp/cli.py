@@ -136,6 +136,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--azimuth", type=float, default=-45.0, metavar="DEG",
                    help="camera direction relative to the body's heading (0: in front)")
     p.add_argument("--elevation", type=float, default=15.0, metavar="DEG")
+    p.add_argument("--hand-view", action="store_true",
+                   help="inset a close-up of the right hand at the grasp in every frame")
     _add_common(p)
     p = sub.add_parser("view", help="write a motion's HTML viewer and open it in a browser")
     p.add_argument("motion", type=Path, help="a motion.npz")
@@ -171,6 +173,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_placement(p)
     p.add_argument("--out", required=True, type=Path, help="output folder")
     _add_common(p)
+
+    from goalgrasp.study.cli import add_study_parser
+
+    add_study_parser(sub)  # `study make`, `study aggregate`
     return parser
 
 
@@ -379,7 +385,7 @@ def _cmd_render(args: argparse.Namespace) -> None:
     motion = load_motion(args.motion)
     camera = default_camera(motion, size, args.azimuth, args.elevation)
     out = write_video(args.out or args.motion.with_suffix(".mp4"), motion, fps=motion.fps,
-                      camera=camera, progress=not args.quiet)
+                      camera=camera, hand_view=args.hand_view, progress=not args.quiet)
     sys.stdout.write(f"wrote {out}\n")
 
 
@@ -393,6 +399,12 @@ def _cmd_view(args: argparse.Namespace) -> None:
     sys.stdout.write(f"wrote {out}\n")
     if not args.no_open:
         webbrowser.open(out.resolve().as_uri())
+
+
+def _cmd_study(args: argparse.Namespace) -> int | None:
+    from goalgrasp.study.cli import run_study
+
+    return run_study(args)
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
@@ -452,7 +464,7 @@ def _cmd_corpus(args: argparse.Namespace) -> None:
 
 COMMANDS = {"setup": _cmd_setup, "info": _cmd_info, "pose": _cmd_pose, "corpus": _cmd_corpus,
             "data": _cmd_data, "render": _cmd_render, "view": _cmd_view, "train": _cmd_train,
-            "grasp": _cmd_grasp, "generate": _cmd_generate}
+            "grasp": _cmd_grasp, "generate": _cmd_generate, "study": _cmd_study}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
