@@ -234,21 +234,16 @@ def generate(
         rot, trans, lengths, start = ref.rotations, ref.translation, ref.lengths, ref.start
         times["mnet_refine_s"] = time.perf_counter() - clock
     clock = time.perf_counter()
-    planted = []
-    for i in range(samples):
-        n = int(lengths[i])
-        r_i, t_i = rot[i, :n], trans[i, :n]
-        if refine and plant:
-            # Our addition: pin the standing feet by moving the legs only (hand path kept).
-            r_i, t_i = plant_feet(body_model, r_i, t_i, shapes[i:i + 1], mnet.fps)
-        planted.append((r_i, t_i))
+    if refine and plant:
+        # Our addition: pin the standing feet by moving the legs only (hand path kept).
+        rot, trans = plant_feet(body_model, rot, trans, shapes, mnet.fps, lengths=lengths)
     times["foot_planting_s"] = time.perf_counter() - clock
     clock = time.perf_counter()
     motions = []
     for i in range(samples):
         n = int(lengths[i])
         motions.append(Motion.from_parameters(
-            body_model, planted[i][0].float().cpu(), planted[i][1].float().cpu(), shp[0], placed,
+            body_model, rot[i, :n].float().cpu(), trans[i, :n].float().cpu(), shp[0], placed,
             grasp_frame=n - 1, fps=mnet.fps,
             meta={"seed": int(seed), "sample": i, "reached": bool(res.reached[i]),
                   "stop_reason": res.stop_reason[i],

@@ -33,6 +33,7 @@ from goalgrasp.models.gnet import GNet, GNetConfig
 from goalgrasp.models.mnet import MNet, MNetConfig, MNetOutput
 from goalgrasp.objects import BPSBasis, ObjectSurface, builtin_object, place_object
 from goalgrasp.pipeline import generate, resolve_start
+from goalgrasp.refine.foot_contact import leg_joint_ids
 from goalgrasp.refine.gnet_refine import GNetRefineConfig
 from goalgrasp.refine.mnet_refine import MNetRefineConfig, refine_motions
 from goalgrasp.rollout import MotionModel, RolloutConfig, rollout
@@ -319,7 +320,11 @@ def test_generate_end_to_end(generated, anny_body):
         assert_close(torch.as_tensor(m.rotations[0]), start_r, 1e-6, "first frame = start")
         assert_close(torch.as_tensor(m.translation[0]), start_t, 1e-6, "start position")
         assert abs(float(np.linalg.norm(m.translation[0, :2] - placed.centre[:2])) - 1.0) < 1e-4
-        assert_close(torch.as_tensor(m.rotations[-1]), goals.rotations[i], 1e-5, "goal grasp")
+        # The last frame is the goal grasp; foot planting may move its legs only.
+        upper = torch.ones(anny_body.num_joints, dtype=torch.bool)
+        upper[leg_joint_ids(anny_body)] = False
+        assert_close(torch.as_tensor(m.rotations[-1])[upper], goals.rotations[i][upper], 1e-5,
+                     "goal grasp")
         assert m.meta["sample"] == i and m.meta["mnet_steps"] >= 1
     with pytest.raises(FileNotFoundError, match="train mnet"):
         generate("mug", (1.0, 0.5, 0.75), gnet=gnet, mnet=Path("/nonexistent/mnet.pt"))

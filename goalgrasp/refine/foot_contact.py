@@ -6,7 +6,8 @@ contact), pins the foot's sole vertices during each run where they were at the r
 frame, flattened onto the ground, and solves the leg joints (hips to ankles, in anatomical
 angles, inside the joint limits) for it over all frames at once, with a smoothness term and a
 pull towards the original angles. The root and the upper body are not touched, so the hand's
-path and the grasp stay exactly as they were; the first and the last frame are kept.
+path and the grasp stay exactly as they were. The first frame (the start pose) is kept;
+the last one's legs may move, so that the final stance stands where the feet landed.
 """
 
 from __future__ import annotations
@@ -16,9 +17,10 @@ from dataclasses import dataclass
 import torch
 
 from goalgrasp.body.base import BodyModel
-from goalgrasp.body.limits import joint_limits
+from goalgrasp.body.limits import joint_limits, swing_twist_angles, swing_twist_matrix
+from goalgrasp.data.mnet_set import repeat_rest
 
-__all__ = ["FootPlantConfig", "foot_contacts_of", "plant_feet"]
+__all__ = ["FootPlantConfig", "foot_contacts_of", "leg_joint_ids", "plant_feet"]
 
 
 @dataclass
@@ -37,7 +39,8 @@ class FootPlantConfig:
     limits: float = 1e3        #: per rad^2 beyond the joint limits
 
 
-def _leg_joints(body: BodyModel) -> torch.Tensor:
+def leg_joint_ids(body: BodyModel) -> torch.Tensor:
+    """(L,) the joints foot planting may move: hips to feet, not the pelvis."""
     names = [n.lower() for n in body.joint_names]
     keys = ("upperleg", "lowerleg", "foot", "hip", "knee", "ankle")
     return torch.tensor([i for i, n in enumerate(names) if any(k in n for k in keys)
@@ -71,6 +74,29 @@ def foot_contacts_of(soles: torch.Tensor, fps: float, config: FootPlantConfig | 
     return out
 
 
+def _pins(soles: torch.Tensor, length: int, fps: float, cfg: FootPlantConfig
+          ) -> tuple[torch.Tensor, torch.Tensor]:
+    """Pinned sole targets (T, n, 3) and contact weights (T,) of one foot's sole vertices
+    (T, n, 3) over its first ``length`` frames (the rest, padding, weigh nothing)."""
+    target = soles.clone()
+    weight = torch.zeros(soles.shape[0], dtype=soles.dtype)
+    contact = foot_contacts_of(soles[:length], fps, cfg)
+    t = 0
+    while t < length:
+        if contact[t]:
+            end = t
+            while end < length and contact[end]:
+                end += 1
+            ref = soles[(t + end) // 2].clone()
+            ref[:, 2] -= ref[:, 2].min()          # its lowest vertex on the ground
+            target[t:end] = ref
+            weight[t:end] = 1.0
+            t = end
+        else:
+            t += 1
+    return target, weight
+
+
 def plant_feet(
     body: BodyModel,
     rotations: torch.Tensor,
@@ -78,68 +104,78 @@ def plant_feet(
     shape: torch.Tensor,
     fps: float = 30.0,
     config: FootPlantConfig | None = None,
+    lengths: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Rotations (T, J, 3, 3) with planted feet; translation (T, 3) is returned unchanged.
+    """Motions with planted feet; the translation is returned unchanged.
 
     Args:
-        rotations, translation: one motion's parameters (root joint world positions, m).
-        shape: (1, S) its body shape.
+        rotations: (T, J, 3, 3) one motion's local joint rotations, or (B, T, J, 3, 3) several
+            (padded: frames past ``lengths[b]`` are ignored and returned as given).
+        translation: (T, 3) or (B, T, 3) root joint world positions, meters.
+        shape: (1, S) or (B, S) body shapes.
+        fps: frame rate.
+        config: contact detection and solve settings.
+        lengths: (B,) valid frames per motion (default: all T).
+    Returns:
+        rotations and translation of the input's shapes.
     """
     cfg = config or FootPlantConfig()
-    frames = rotations.shape[0]
+    single = rotations.dim() == 4
+    rot_in = rotations[None] if single else rotations
+    trans_in = translation[None] if single else translation
+    batch, frames = rot_in.shape[:2]
+    if lengths is None:
+        lengths = torch.full((batch,), frames, dtype=torch.long)
+    lengths = lengths.to("cpu").long()
     if frames < 3:
         return rotations, translation
-    dtype = rotations.dtype
+    dtype = rot_in.dtype
     limits = joint_limits(body)
-    legs = _leg_joints(body)
+    legs = leg_joint_ids(body).to(rot_in.device)
+    distal, proximal = limits.distal[legs].to(dtype), limits.proximal[legs].to(dtype)
+    signs = limits.signs[legs].to(dtype)
+    lower, upper = limits.lower[legs].to(dtype), limits.upper[legs].to(dtype)
     regions = body.regions
     soles = [regions.left_sole[::3], regions.right_sole[::3]]
     ids = torch.cat(soles).unique()
     pos = [torch.searchsorted(ids, s.contiguous()) for s in soles]
-    rest = body.rest(shape, vertex_ids=ids)
+    rest = body.rest(shape.expand(batch, -1) if shape.shape[0] == 1 else shape, vertex_ids=ids)
+    flat_r, flat_t = rot_in.flatten(0, 1), trans_in.flatten(0, 1)
     with torch.no_grad():
-        v0 = body.pose(rest, rotations, translation).vertices
-        angles0 = limits.angles(rotations)
+        v0 = body.pose(repeat_rest(rest, frames), flat_r, flat_t).vertices
+        v0 = v0.reshape(batch, frames, -1, 3)
+        angles0 = _leg_angles(rot_in[:, :, legs], proximal, distal, signs)
     targets, weights = [], []
     for f in (0, 1):
-        s = v0[:, pos[f]]
-        contact = foot_contacts_of(s, fps, cfg)
-        target = s.clone()
-        t = 0
-        while t < frames:
-            if contact[t]:
-                end = t
-                while end < frames and contact[end]:
-                    end += 1
-                ref = s[(t + end) // 2].clone()
-                ref[:, 2] -= ref[:, 2].min()          # its lowest vertex on the ground
-                target[t:end] = ref
-                t = end
-            else:
-                t += 1
-        targets.append(target)
-        weights.append(contact.to(dtype))
+        tw = [_pins(v0[b, :, pos[f]], int(lengths[b]), fps, cfg) for b in range(batch)]
+        targets.append(torch.stack([t for t, _ in tw]))
+        weights.append(torch.stack([w for _, w in tw]))
     if not any(bool(w.any()) for w in weights):
         return rotations, translation
-    free = torch.zeros(frames, body.num_joints, 1, dtype=dtype)
-    free[1:-1, legs] = 1.0
-    delta = torch.zeros(frames, body.num_joints, 3, dtype=dtype, requires_grad=True)
+    valid = (torch.arange(frames)[None] < lengths[:, None]).to(dtype)   # (B, T)
+    # Frame 0 (the start pose) and the padding stay as they are.
+    free = valid.clone()
+    free[:, 0] = 0.0
+    free = free[..., None, None]                                          # (B, T, 1, 1)
+    delta = torch.zeros(batch, frames, len(legs), 3, dtype=dtype, requires_grad=True)
+    inner = valid[:, 2:, None, None]  # a second difference needs its next frame
     optim = torch.optim.Adam([delta], lr=cfg.lr)
-    lower, upper = limits.lower.to(dtype), limits.upper.to(dtype)
 
     def evaluate():
         angles = angles0 + delta * free
-        rot = limits.from_angles(angles)
-        rot = torch.cat([rotations[:, :1], rot[:, 1:]], dim=1)
-        v = body.pose(rest, rot, translation).vertices
+        leg_rot = proximal @ swing_twist_matrix(angles * signs) @ distal.transpose(-1, -2)
+        rot = rot_in.index_copy(2, legs, leg_rot)
+        v = body.pose(repeat_rest(rest, frames), rot.flatten(0, 1), flat_t).vertices
+        v = v.reshape(batch, frames, -1, 3)
         loss = 0.0
         for f in (0, 1):
-            err = (v[:, pos[f]] - targets[f]).square().sum(-1).mean(-1)
+            err = (v[:, :, pos[f]] - targets[f]).square().sum(-1).mean(-1)
             loss = loss + cfg.feet * (weights[f] * err).sum()
-            loss = loss + cfg.ground * v[:, pos[f], 2].clamp(max=0).square().sum()
+            below = v[:, :, pos[f], 2].clamp(max=0).square().sum(-1)
+            loss = loss + cfg.ground * (valid * below).sum()
         loss = loss + cfg.prior * (delta * free).square().sum()
-        acc = angles[2:] - 2 * angles[1:-1] + angles[:-2]
-        loss = loss + cfg.smooth * (acc * free[1:-1]).square().sum()
+        acc = angles[:, 2:] - 2 * angles[:, 1:-1] + angles[:, :-2]
+        loss = loss + cfg.smooth * (acc * free[:, 1:-1] * inner).square().sum()
         over = torch.relu(lower - angles) + torch.relu(angles - upper)
         loss = loss + cfg.limits * (over.square() * free).sum()
         return loss, rot
@@ -151,6 +187,14 @@ def plant_feet(
         optim.step()
     with torch.no_grad():
         _, rot = evaluate()
-    out = rotations.clone()
-    out[1:-1, legs] = rot[1:-1, legs].detach()
-    return out, translation
+    keep = free[..., None] > 0                                            # (B, T, 1, 1, 1)
+    out = torch.where(keep, rot.detach(), rot_in)
+    return (out[0] if single else out), translation
+
+
+def _leg_angles(rotations: torch.Tensor, proximal: torch.Tensor, distal: torch.Tensor,
+                signs: torch.Tensor) -> torch.Tensor:
+    """(..., L, 3) anatomical angles of the leg joints' local rotations (..., L, 3, 3)
+    (:meth:`goalgrasp.body.limits.JointLimits.angles` for a subset of joints)."""
+    anat = proximal.transpose(-1, -2) @ rotations @ distal
+    return swing_twist_angles(anat) * signs

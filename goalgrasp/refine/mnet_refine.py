@@ -14,10 +14,11 @@ Per motion (all motions of a batch are optimised together, each independently):
    targets ``p_i(k) = h_i(t0) + (k / n) (g_i - h_i(t0))``: each vertex on the straight line to
    its goal position, together at the mean speed ``s`` (the paper's
    ``v_{t+1} = v_t + |v'| unit(v_goal - v_t)`` with the vertices arriving together).
-4. **Body targets.** The rest of the body keeps MNet's motion: its frames ``t0..end`` are
-   retimed onto the ``n`` refined frames (slerp of rotations, lerp of translation), and, so
-   that the motion ends on the goal pose without a jump, blended into the goal grasp with the
-   weight ``smoothstep(k / n)`` (1 at the last frame).
+4. **Body targets.** The rest of the body keeps MNet's motion: refined frame ``k`` takes
+   MNet's frame ``t0 + k`` (its last frame once the roll-out has ended; MNet's motion is not
+   sped up, which would make the feet skate), and, so that the motion ends on the goal pose
+   without a jump, it is blended into the goal grasp with the weight ``smoothstep(k / n)``
+   (1 at the last frame).
 5. **Optimisation** of the 6D pose and the translation of frames 1..n-1 (frame n *is* the goal
    grasp) with Adam: **path** (mean distance of the hand vertices to their path points),
    **pose** coupling (squared 6D distance to the body targets; the right hand more loosely),
@@ -180,14 +181,9 @@ def refine_motions(
     n_max = int(n.max())
     k = torch.arange(1, n_max + 1, device=dev)[None].to(dtype)  # (1, K)
     frac = (k / n[:, None]).clamp(max=1.0)  # (B, K)
-    # MNet's frames t0..end retimed onto the refined frames, blended into the goal.
-    src = t0[:, None] + frac * (lengths - 1 - t0)[:, None]
-    lo = src.floor().long().clamp(max=frames - 1)
-    hi = torch.minimum(lo + 1, (lengths - 1)[:, None])
-    w = (src - lo.to(dtype))
-    r_lo, r_hi = rot[rows[:, None], lo], rot[rows[:, None], hi]
-    retimed = slerp_rotations(r_lo, r_hi, w[..., None].expand(-1, -1, joints))
-    t_ret = trans[rows[:, None], lo] * (1 - w[..., None]) + trans[rows[:, None], hi] * w[..., None]
+    # MNet's frames after t0, one to one (held at its last frame), blended into the goal.
+    src = torch.minimum(t0[:, None] + k.long(), (lengths - 1)[:, None])
+    retimed, t_ret = rot[rows[:, None], src], trans[rows[:, None], src]
     blend = _smoothstep(frac)
     target_r = slerp_rotations(retimed, goal_r[:, None].expand_as(retimed),
                                blend[..., None].expand(-1, -1, joints))
