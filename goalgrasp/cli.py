@@ -3,6 +3,9 @@
     goalgrasp setup                       build the body-model cache (first run, about a minute)
     goalgrasp info                        versions, backends, caches, weights found
     goalgrasp pose --object mug --out DIR the default body standing before a placed object
+    goalgrasp generate --object mug --out DIR   a motion (npz, glb, html, bvh, mp4, ...)
+    goalgrasp evaluate --objects builtin --out DIR   the results table (resumable)
+    goalgrasp study make|aggregate ...    a perceptual study site and its results table
 
 Errors are one line on stderr and exit code 2; nothing half-written is left in the output folder.
 """
@@ -177,6 +180,10 @@ def build_parser() -> argparse.ArgumentParser:
     from goalgrasp.study.cli import add_study_parser
 
     add_study_parser(sub)  # `study make`, `study aggregate`
+
+    from goalgrasp.evaluate.run import add_evaluate_parser
+
+    add_evaluate_parser(sub)
     return parser
 
 
@@ -401,6 +408,12 @@ def _cmd_view(args: argparse.Namespace) -> None:
         webbrowser.open(out.resolve().as_uri())
 
 
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from goalgrasp.evaluate.run import run_evaluate
+
+    return run_evaluate(args)
+
+
 def _cmd_study(args: argparse.Namespace) -> int | None:
     from goalgrasp.study.cli import run_study
 
@@ -464,7 +477,8 @@ def _cmd_corpus(args: argparse.Namespace) -> None:
 
 COMMANDS = {"setup": _cmd_setup, "info": _cmd_info, "pose": _cmd_pose, "corpus": _cmd_corpus,
             "data": _cmd_data, "render": _cmd_render, "view": _cmd_view, "train": _cmd_train,
-            "grasp": _cmd_grasp, "generate": _cmd_generate, "study": _cmd_study}
+            "grasp": _cmd_grasp, "generate": _cmd_generate, "study": _cmd_study,
+            "evaluate": _cmd_evaluate}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
