@@ -3,7 +3,8 @@
 An auto-regressive network's feet drift while they should stand. This clean-up (our addition
 to GOAL's pipeline) finds, per foot, the runs of frames where the foot is low and slow (a
 contact), pins the foot's sole vertices during each run where they were at the run's middle
-frame, flattened onto the ground, and solves the leg joints (hips to ankles, in anatomical
+frame, flattened onto the ground (between runs the foot keeps its own path, shifted so that it
+leaves and lands where it is pinned), and solves the leg joints (hips to ankles, in anatomical
 angles, inside the joint limits) for it over all frames at once, with a smoothness term and a
 pull towards the original angles. The root and the upper body are not touched, so the hand's
 path and the grasp stay exactly as they were. The first frame (the start pose) is kept;
@@ -12,6 +13,7 @@ the last one's legs may move, so that the final stance stands where the feet lan
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
@@ -33,6 +35,9 @@ class FootPlantConfig:
     iterations: int = 150
     lr: float = 0.02
     feet: float = 2e4          #: per m^2 of pinned sole vertex error
+    swing: float = 0.2         #: weight of the shifted path between contacts (pins: 1)
+    step_travel: float = 0.03  #: a foot moving farther than this (m) between contacts ...
+    clearance: float = 0.04    #: ... lifts its lowest sole vertex this high (m) mid-way
     ground: float = 2e4        #: per m^2 of sole vertex below the ground
     prior: float = 1.0         #: per rad^2 away from the original leg angles
     smooth: float = 100.0      #: per rad^2 of leg angle acceleration (per frame^2)
@@ -76,24 +81,60 @@ def foot_contacts_of(soles: torch.Tensor, fps: float, config: FootPlantConfig | 
 
 def _pins(soles: torch.Tensor, length: int, fps: float, cfg: FootPlantConfig
           ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Pinned sole targets (T, n, 3) and contact weights (T,) of one foot's sole vertices
-    (T, n, 3) over its first ``length`` frames (the rest, padding, weigh nothing)."""
+    """Sole targets (T, n, 3) and their weights (T,) of one foot's sole vertices (T, n, 3)
+    over its first ``length`` frames (the rest, padding, weigh nothing).
+
+    During a contact run the foot is pinned where it was at the run's middle frame, flattened
+    onto the ground (a run holding frame 0, the kept start pose, where it is at frame 0).
+    Between runs the foot keeps its own path shifted by the pins' horizontal offsets,
+    interpolated from the one where the last run ended to the one where the next begins, with
+    the weight
+    ``cfg.swing``: so the foot leaves and lands without a jump.
+    """
     target = soles.clone()
     weight = torch.zeros(soles.shape[0], dtype=soles.dtype)
     contact = foot_contacts_of(soles[:length], fps, cfg)
-    t = 0
+    runs, t = [], 0
     while t < length:
         if contact[t]:
             end = t
             while end < length and contact[end]:
                 end += 1
-            ref = soles[(t + end) // 2].clone()
-            ref[:, 2] -= ref[:, 2].min()          # its lowest vertex on the ground
-            target[t:end] = ref
-            weight[t:end] = 1.0
+            runs.append((t, end))
             t = end
         else:
             t += 1
+    if not runs or runs[-1][1] < length:
+        runs.append((length - 1, length))  # the body stands at the grasp: both feet down
+    offsets = []  # the pin minus the foot's own place at the run's first and last frame
+    for s, e in runs:
+        ref = soles[0].clone() if s == 0 else soles[(s + e) // 2].clone()
+        if s > 0:
+            ref[:, 2] -= ref[:, 2].min()          # its lowest vertex on the ground
+        target[s:e] = ref
+        weight[s:e] = 1.0
+        start, end = ref - soles[s], ref - soles[e - 1]
+        start[:, 2] = end[:, 2] = 0.0             # the swing keeps its own heights
+        offsets.append((start, end))
+    zero = torch.zeros_like(soles[0])
+    bounds = [(0, runs[0][0], zero, offsets[0][0])]  # before the first run: from frame 0
+    bounds += [(runs[k][1], runs[k + 1][0], offsets[k][1], offsets[k + 1][0])
+               for k in range(len(runs) - 1)]
+    bounds.append((runs[-1][1], length, offsets[-1][1], offsets[-1][1]))
+    for a, b, before, after in bounds:
+        leave, land = target[max(a - 1, 0)].clone(), target[min(b, length - 1)].clone()
+        travel = float((land - leave)[:, :2].norm(dim=-1).mean())
+        for t in range(a, b):
+            w = (t - a + 1) / (b - a + 1)
+            shifted = soles[t] + (1 - w) * before + w * after
+            # Ease out of the last pin and into the next one: a foot leaves and lands slowly.
+            hold = (1.0 - math.sin(math.pi * w)) ** 2
+            target[t] = shifted + hold * ((leave if w < 0.5 else land) - shifted)
+            weight[t] = cfg.swing
+            if travel > cfg.step_travel:
+                # A foot that moves from one place to another steps: it clears the ground.
+                lift = cfg.clearance * math.sin(math.pi * w) - float(target[t, :, 2].min())
+                target[t, :, 2] += max(0.0, lift)
     return target, weight
 
 
