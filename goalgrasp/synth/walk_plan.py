@@ -47,7 +47,10 @@ class PlanConfig:
     reach_time: tuple[float, float] = (0.9, 1.2)     #: reach duration, s (plus 0.25 s per m)
     lift: float = 0.06                               #: peak sole lift at a full step, m
     bob: float = 0.008                               #: pelvis vertical half-range at a full step
-    reach_peak: float = 0.4                          #: wrist peak speed, share of the reach
+    # 0.55 in the world frame: the body's own deceleration moves the peak measured relative
+    # to the pelvis earlier, into the human 0.3-0.4 (docs/corpus.md; 0.4 made the corpus
+    # the shipped MNet learned from).
+    reach_peak: float = 0.55                         #: wrist peak speed, share of the reach
     aperture_peak: float = 0.65                      #: peak hand opening, share of the reach
     look_start: tuple[float, float] = (0.05, 0.3)    #: the head starts turning, s
     look_time: float = 0.5                           #: ... and is on the object after this, s
