@@ -3,6 +3,8 @@ machine takes about a minute; later loads take well under a second)."""
 
 from __future__ import annotations
 
+import os
+import shutil
 from pathlib import Path
 
 import pytest
@@ -48,3 +50,22 @@ def assert_close(actual: torch.Tensor, expected: torch.Tensor, atol: float, what
     if worst > atol:
         where = tuple(int(i) for i in torch.nonzero(diff == diff.max())[0])
         raise AssertionError(f"{what} differs by {worst:.3g} (> {atol:g}) at index {where}")
+
+
+@pytest.fixture(scope="module")
+def one_thread():
+    """One torch thread for a module (``pytestmark = pytest.mark.usefixtures("one_thread")``):
+    on a shared machine threads only contend."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+def find_chromium() -> str | None:
+    """The Chromium the browser tests drive: $GOALGRASP_CHROMIUM or one on the PATH."""
+    for name in (os.environ.get("GOALGRASP_CHROMIUM"), "chromium", "chromium-browser",
+                 "google-chrome"):
+        if name and shutil.which(name):
+            return shutil.which(name)
+    return None

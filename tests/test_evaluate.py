@@ -31,13 +31,7 @@ from goalgrasp.evaluate.summary import band_of, summarise
 BANDS = ((0.5, 1.5), (1.5, 3.0))
 
 
-@pytest.fixture(scope="module", autouse=True)
-def one_thread():
-    """One torch thread: the machine's cores are shared (and threads only contend here)."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def _facing(sc) -> float:

@@ -23,6 +23,7 @@ from goalgrasp.export.gltf import write_glb
 from goalgrasp.export.skeleton import Z_UP_TO_Y_UP
 from goalgrasp.export.video import default_camera, find_ffmpeg, write_video
 from goalgrasp.export.viewer import viewer_data, write_viewer
+from tests.conftest import find_chromium
 from tests.test_motion import scripted_motion
 
 C = Z_UP_TO_Y_UP  # y-up = C @ z-up
@@ -484,12 +485,6 @@ def test_viewer_data_escapes_the_title(motion):
         "@THREE@ @SCRIPT@")
 
 
-def _chromium() -> str | None:
-    for name in (os.environ.get("GOALGRASP_CHROMIUM"), "chromium", "chromium-browser",
-                 "google-chrome"):
-        if name and shutil.which(name):
-            return shutil.which(name)
-    return None
 
 
 _DECODE_PNG = """async (b64) => {
@@ -528,7 +523,7 @@ def test_viewer_renders_in_headless_chromium(tmp_path, motion):
         from playwright import sync_api
     except ImportError:
         pytest.skip("no playwright: pip install playwright (it uses the system Chromium)")
-    browser_path = _chromium()
+    browser_path = find_chromium()
     if browser_path is None:
         pytest.skip("no Chromium found (apt-get install chromium, or set GOALGRASP_CHROMIUM)")
     path = write_viewer(tmp_path / "m.html", motion)

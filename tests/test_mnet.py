@@ -45,13 +45,7 @@ FEATS = MNetFeatureConfig(bps_points=64)
 TINY = MNetConfig(width=32, blocks=1, frame_width=16, dropout=0.0)
 
 
-@pytest.fixture(scope="module", autouse=True)
-def one_thread():
-    """One torch thread: the machine's cores are shared (and threads only contend here)."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def make_motion(body, seed: int, frames: int = 24, yaw: float = 0.0,

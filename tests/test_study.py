@@ -6,9 +6,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import os
 import re
-import shutil
 import statistics
 
 import numpy as np
@@ -29,6 +27,7 @@ from goalgrasp.study import (
 )
 from goalgrasp.study.cli import add_study_parser, run_study
 from goalgrasp.study.design import catch_motion, clip_ids
+from tests.conftest import find_chromium
 from tests.test_motion import scripted_motion
 
 FRAMES, SIZE = 6, (160, 120)
@@ -315,19 +314,13 @@ def test_study_commands(inputs, tmp_path, capsys):
 
 
 # --- a study answered in a browser -------------------------------------------------------------
-def _chromium() -> str | None:
-    for name in (os.environ.get("GOALGRASP_CHROMIUM"), "chromium", "chromium-browser",
-                 "google-chrome"):
-        if name and shutil.which(name):
-            return shutil.which(name)
-    return None
 
 
 def test_study_answered_in_headless_chromium(site, tmp_path):
     """Runs where playwright (PyPI) and a Chromium are installed; skips otherwise."""
     sync_api = pytest.importorskip("playwright.sync_api", reason="playwright not installed "
                                    "(pip install playwright)")
-    browser_path = _chromium()
+    browser_path = find_chromium()
     if browser_path is None:
         pytest.skip("no Chromium found (apt-get install chromium, or set GOALGRASP_CHROMIUM)")
     out, study = site
