@@ -17,10 +17,11 @@ from pathlib import Path
 from typing import Any
 
 from goalgrasp.data.gnet_set import find_gso_dir
+from goalgrasp.data.reference import SequenceBodies, sequence_to_motion
 from goalgrasp.data.sequence import load_sequence
 from goalgrasp.evaluate.gait import CMU_WALKS
 from goalgrasp.evaluate.report import CMU_LABEL
-from goalgrasp.evaluate.rows import SequenceBodies, clip_row, motion_row, sequence_motion
+from goalgrasp.evaluate.rows import clip_row, motion_row
 
 __all__ = ["CMU_LABEL", "measure_reference", "reference_jobs", "reference_label"]
 
@@ -115,8 +116,8 @@ def measure_reference(label: str, path: Path, bodies: SequenceBodies,
     if seq.grasp_frame < 1:
         logger.info("skipping %s: a static grasp (grasp_frame 0), not a motion", path)
         return []
-    body = bodies(seq)
-    motion = sequence_motion(seq, body, _find_gso(path.parent, gso_dir), str(path))
+    body = bodies(seq, str(path))
+    motion = sequence_to_motion(seq, body, _find_gso(path.parent, gso_dir), str(path))
     row = motion_row(motion, body)
     row.update(source=label, file=path.name, object=seq.object_name)
     return [row]

@@ -292,7 +292,7 @@ def run_evaluation(cfg: EvaluateConfig) -> dict[str, Any]:
             done[record["job"]] = record
     ref_todo = [j for j in ref_jobs if j[0] not in done]
     if ref_todo:
-        from goalgrasp.evaluate.rows import SequenceBodies
+        from goalgrasp.data.reference import SequenceBodies
 
         bodies = SequenceBodies(cfg.smplx_model)
         for job, label, path in tqdm(ref_todo, desc="evaluate references", unit="file",

@@ -7,7 +7,6 @@ paper's mean ± std table. See ``docs/study.md``.
 
 from goalgrasp.study.aggregate import aggregate, results_table, write_results
 from goalgrasp.study.design import CATCH_RULE, CSV_COLUMNS, FEATURES, QUESTIONS, rater_order
-from goalgrasp.study.inputs import sequence_to_motion
 from goalgrasp.study.site import Study, make_study, study_order
 
 __all__ = [
@@ -20,7 +19,6 @@ __all__ = [
     "make_study",
     "rater_order",
     "results_table",
-    "sequence_to_motion",
     "study_order",
     "write_results",
 ]

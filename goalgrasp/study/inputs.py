@@ -16,13 +16,13 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
+from goalgrasp.data.reference import SequenceBodies, sequence_to_motion
 from goalgrasp.motion import Motion, load_motion
 
 if TYPE_CHECKING:
-    from goalgrasp.body.base import BodyModel
-    from goalgrasp.data.sequence import Sequence
+    pass
 
-__all__ = ["BodyCache", "file_format", "find_inputs", "load_input", "sequence_to_motion"]
+__all__ = ["file_format", "find_inputs", "load_input"]
 
 FileFormat = Literal["motion", "sequence"]
 #: Fewest frames a clip may have (a single frame is a picture, not a motion).
@@ -92,65 +92,7 @@ def find_inputs(paths: Iterable[str | os.PathLike[str]], role: str,
     return found, skipped
 
 
-def sequence_to_motion(seq: Sequence, body: BodyModel, gso_dir: str | os.PathLike[str] | None
-                       = None, *, label: str = "sequence") -> Motion:
-    """A sequence's frames 0..grasp_frame as a :class:`Motion` (module docstring).
-
-    Args:
-        seq: the sequence (T frames, grasp frame G >= 1).
-        body: its body model (same backend and joint count).
-        gso_dir: GSO object folder for ``gso:`` objects (see
-            :func:`goalgrasp.data.resolve_object`).
-        label: what to call the sequence in messages.
-    Returns:
-        A motion of G + 1 frames, grasp frame G, object at its pose at frame G.
-    Raises:
-        ValueError: a static grasp (G = 0) or a body model that does not match.
-    """
-    from goalgrasp.data.sequence import resolve_object
-
-    g = int(seq.grasp_frame)
-    if g < MIN_FRAMES - 1:
-        raise ValueError(f"{label}: grasp_frame is {g}: a static grasp, not a motion; give "
-                         "motion sequences (grasp_frame >= 1)")
-    if seq.body_model != body.name or seq.num_joints != body.num_joints:
-        raise ValueError(f"{label}: a {seq.body_model} sequence with {seq.num_joints} joints "
-                         f"does not fit the {body.name} body with {body.num_joints} joints")
-    obj = resolve_object(seq, gso_dir)
-    return Motion.from_parameters(
-        body, seq.rotations[:g + 1], seq.translation[:g + 1], seq.shape, obj, grasp_frame=g,
-        object_pose=seq.object_pose[g], fps=seq.fps,
-        meta={"source": "sequence", "object_name": seq.object_name,
-              "object_source": seq.object_source},
-    )
-
-
-class BodyCache:
-    """Body models for sequence files, built once per backend and rig."""
-
-    def __init__(self, body: BodyModel | None, smplx_model: str | os.PathLike[str] | None):
-        self.given, self.smplx_model, self.cache = body, smplx_model, {}
-
-    def get(self, seq: Sequence, label: str) -> BodyModel:
-        from goalgrasp.body import create_body
-
-        if (self.given is not None and self.given.name == seq.body_model
-                and self.given.num_joints == seq.num_joints):
-            return self.given
-        key = (seq.body_model, seq.num_joints)
-        if key not in self.cache:
-            if seq.body_model == "smplx":
-                if self.smplx_model is None:
-                    raise ValueError(f"{label} is an SMPL-X sequence: pass your SMPL-X model "
-                                     "file (--smplx-model)")
-                self.cache[key] = create_body("smplx", model_path=self.smplx_model)
-            else:
-                rig = "anny" if seq.num_joints == 104 else "anny-notoes"
-                self.cache[key] = create_body("anny", rig=rig)
-        return self.cache[key]
-
-
-def load_input(path: Path, fmt: FileFormat, bodies: BodyCache,
+def load_input(path: Path, fmt: FileFormat, bodies: SequenceBodies,
                gso_dir: str | os.PathLike[str] | None = None) -> Motion:
     """Load one input as a validated motion of at least :data:`MIN_FRAMES` frames.
 
@@ -163,7 +105,7 @@ def load_input(path: Path, fmt: FileFormat, bodies: BodyCache,
         from goalgrasp.data.sequence import load_sequence
 
         seq = load_sequence(path)
-        motion = sequence_to_motion(seq, bodies.get(seq, str(path)), gso_dir, label=str(path))
+        motion = sequence_to_motion(seq, bodies(seq, str(path)), gso_dir, label=str(path))
     if motion.num_frames < MIN_FRAMES:
         raise ValueError(f"{path}: {motion.num_frames} frame; a study clip needs a motion of at "
                          f"least {MIN_FRAMES} frames (a goal grasp alone is not a motion)")

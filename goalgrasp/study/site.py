@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING, Any
 
 from tqdm import tqdm
 
+from goalgrasp.data.reference import SequenceBodies
 from goalgrasp.study.design import (
     CATCH_RULE,
     CSV_COLUMNS,
@@ -43,7 +44,7 @@ from goalgrasp.study.design import (
     clip_ids,
     rater_order,
 )
-from goalgrasp.study.inputs import BodyCache, find_inputs, load_input
+from goalgrasp.study.inputs import find_inputs, load_input
 from goalgrasp.study.page import study_page
 
 if TYPE_CHECKING:
@@ -102,7 +103,8 @@ def _check_arguments(seed: int, catch_trials: int, clips_per_rater: int | None,
         raise ValueError(f"size must be (width, height) of at least 16 pixels, got {size}")
 
 
-def _inputs(generated, reference, bodies: BodyCache, gso_dir) -> tuple[list[_Item], list[Path]]:
+def _inputs(generated, reference, bodies: SequenceBodies, gso_dir
+            ) -> tuple[list[_Item], list[Path]]:
     """Find and check every input (loading each once) before anything is written."""
     gen, skipped_g = find_inputs(generated, "generated", ("motion",))
     ref, skipped_r = find_inputs(reference, "reference", ("motion", "sequence"))
@@ -212,7 +214,7 @@ def make_study(
 
     _check_arguments(seed, catch_trials, clips_per_rater, size)
     out = Path(out_dir)
-    bodies = BodyCache(body, smplx_model)
+    bodies = SequenceBodies(smplx_model, given=body)
     items, skipped = _inputs(generated, reference, bodies, gso_dir)
     if find_ffmpeg() is None:
         raise OSError("no ffmpeg found to encode the clips: pip install imageio-ffmpeg")
