@@ -31,6 +31,7 @@ from goalgrasp.models.gnet import GNet, GNetConfig
 from goalgrasp.objects import BPSBasis, ObjectMesh, ObjectSurface, place_object, sample_surface
 from goalgrasp.objects.sdf_grid import SDFGrid
 from goalgrasp.refine.gnet_refine import GNetRefineConfig, refine_grasps
+from goalgrasp.refine.hand_contact import FingerSettleConfig, settle_fingers
 from goalgrasp.train.checkpoint import check_body, load_checkpoint
 
 __all__ = ["DEFAULT_WEIGHTS", "GoalGrasps", "GoalGraspModel"]
@@ -87,6 +88,8 @@ class GoalGraspModel:
         bps: the BPS basis it was trained with.
         bps_surface_samples: object surface samples the BPS is measured to (as in training).
         refine_config: default refinement settings.
+        settle: end the refinement with the finger settling (our addition:
+            :func:`goalgrasp.refine.hand_contact.settle_fingers`); settle_config: its settings.
         nearest: how refinement finds nearest object points: "exact"
             (:class:`ObjectSurface`, default) or "grid" (an :class:`SDFGrid` per object: about
             3x faster refinement, a few seconds to build per object, slightly less precise).
@@ -94,7 +97,8 @@ class GoalGraspModel:
 
     def __init__(self, net: GNet, body: BodyModel, bps: BPSBasis, bps_surface_samples: int = 4096,
                  refine_config: GNetRefineConfig | None = None,
-                 nearest: Literal["exact", "grid"] = "exact") -> None:
+                 nearest: Literal["exact", "grid"] = "exact",
+                 settle: bool = True, settle_config: FingerSettleConfig | None = None) -> None:
         if nearest not in ("exact", "grid"):
             raise ValueError(f"nearest must be 'exact' or 'grid', got {nearest!r}.")
         self.nearest = nearest
@@ -104,6 +108,7 @@ class GoalGraspModel:
         self.bps = bps
         self.bps_surface_samples = int(bps_surface_samples)
         self.refine_config = refine_config or GNetRefineConfig()
+        self.settle_config = (settle_config or FingerSettleConfig()) if settle else None
         self._objects: dict[str, tuple[ObjectSurface, torch.Tensor, torch.Tensor]] = {}
 
     @classmethod
@@ -267,11 +272,15 @@ class GoalGraspModel:
         rot_f, trans_f = out.rotations, out.translation
         terms: dict[str, torch.Tensor] = {}
         if refine:
+            surfaces = [self.refine_surface(o) for o in objects]
             res = refine_grasps(self.body, rot_f, trans_f, shape, out.hand_offsets,
-                                out.head_direction, [self.refine_surface(o) for o in objects],
-                                frame_poses, refine_config or self.refine_config)
+                                out.head_direction, surfaces, frame_poses,
+                                refine_config or self.refine_config)
             terms = res.after
             rot_ref, trans_ref = res.rotations, res.translation
+            if self.settle_config is not None:
+                rot_ref = settle_fingers(self.body, rot_ref, trans_ref, shape, surfaces,
+                                         frame_poses, self.settle_config)
         else:
             rot_ref, trans_ref = rot_f, trans_f
 

@@ -39,7 +39,7 @@ from goalgrasp.objects import ObjectSurface
 from goalgrasp.objects.sdf_grid import SDFGrid
 
 __all__ = ["GNetRefineConfig", "GNetRefineResult", "grid_offsets", "hand_joint_ids",
-           "refine_grasps"]
+           "object_offsets", "refine_grasps"]
 
 
 @dataclass
@@ -124,8 +124,8 @@ def grid_offsets(grid: SDFGrid, points: torch.Tensor) -> torch.Tensor:
     return -grid(points)[..., None].to(points.dtype) * normal
 
 
-def _offsets(points: torch.Tensor, surfaces: list[ObjectSurface | SDFGrid], poses: torch.Tensor
-             ) -> tuple[torch.Tensor, torch.Tensor]:
+def object_offsets(points: torch.Tensor, surfaces: list[ObjectSurface | SDFGrid],
+                   poses: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """(B, P, 3) vectors from ``points`` (B, P, 3, world) to the nearest surface point of each
     grasp's object (canonical surface posed by ``poses`` (B, 4, 4)) and (B, P) signed
     distances (negative inside), both differentiable in ``points``."""
@@ -217,7 +217,7 @@ def refine_grasps(
     def terms() -> dict[str, torch.Tensor]:
         rot = rot6d_to_rotmat(x6)
         verts = body.pose(rest, rot, xt).vertices
-        off, sd = _offsets(verts[:, :n_hand], surf, poses)
+        off, sd = object_offsets(verts[:, :n_hand], surf, poses)
         head = head_direction(verts[:, n_hand:n_hand + 2], torch.tensor([0, 1]))
         return {
             "offsets": (att * (off - target_off).abs()).mean(dim=(1, 2)),

@@ -1,0 +1,129 @@
+"""Finger settling: the hand of a grasp out of the object, its fingers still on it.
+
+GNet's refinement weighs hand penetration against many other terms, so a refined grasp still
+sinks a few millimetres into the object. This last step (our addition to GOAL) moves only the
+right hand's joints (fingers, metacarpals and, more stiffly, the wrist; anatomical angles
+inside the joint limits) to push every hand vertex out of the object while each finger that
+touched keeps touching: its closest vertex stays within ``contact`` of the surface. The root,
+the body and the arm are untouched. Only the hand vertices near the object (within
+``near``, measured once) enter the optimisation, which keeps it cheap.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import torch
+
+from goalgrasp.body import BodyModel
+from goalgrasp.body.limits import joint_limits, swing_twist_angles, swing_twist_matrix
+from goalgrasp.objects import ObjectSurface
+from goalgrasp.objects.sdf_grid import SDFGrid
+from goalgrasp.refine.gnet_refine import hand_joint_ids, object_offsets
+
+__all__ = ["FingerSettleConfig", "settle_fingers"]
+
+
+@dataclass
+class FingerSettleConfig:
+    """Settings and weights of :func:`settle_fingers`."""
+
+    iterations: int = 60
+    lr: float = 0.01             #: Adam step, radians
+    near: float = 0.015          #: hand vertices this close to the object (m) take part
+    contact: float = 0.002       #: a touching finger's closest vertex stays this near (m)
+    touch: float = 0.005         #: a finger touches when its closest vertex is this near (m)
+    penetration: float = 1e5     #: per m^2 of depth, summed over vertices
+    keep: float = 1e5            #: per m^2 of a touching finger beyond ``contact``
+    prior: float = 1.0           #: per rad^2 away from the start angles
+    wrist_prior: float = 20.0    #: the same for the wrist (moving it moves the whole hand)
+    limits: float = 1e3          #: per rad^2 beyond the joint limits
+
+
+def settle_fingers(
+    body: BodyModel,
+    rotations: torch.Tensor,
+    translation: torch.Tensor,
+    shape: torch.Tensor,
+    surfaces: ObjectSurface | SDFGrid | Sequence[ObjectSurface | SDFGrid],
+    object_poses: torch.Tensor | None = None,
+    config: FingerSettleConfig | None = None,
+) -> torch.Tensor:
+    """Settle the right hand of B grasps (module docstring).
+
+    Args:
+        body: the body model.
+        rotations: (B, J, 3, 3) local joint rotations; translation: (B, 3) root, meters.
+        shape: (B, S) body shapes.
+        surfaces: one object surface (or SDF grid) for all grasps, or one per grasp, in the
+            objects' canonical frames.
+        object_poses: (B, 4, 4) object-to-world (default identity).
+        config: settings.
+    Returns:
+        (B, J, 3, 3) rotations: the hand joints changed, every other joint as given.
+    """
+    cfg = config or FingerSettleConfig()
+    batch = rotations.shape[0]
+    dtype, device = rotations.dtype, rotations.device
+    if isinstance(surfaces, ObjectSurface | SDFGrid):
+        surfaces = [surfaces] * batch
+    surfaces = list(surfaces)
+    if object_poses is None:
+        object_poses = torch.eye(4, dtype=dtype, device=device).expand(batch, 4, 4)
+    poses = object_poses.to(dtype=dtype, device=device)
+    regions = body.regions
+    hand_ids = regions.right_hand.to(device)
+    with torch.no_grad():
+        rest = body.rest(shape.to(dtype), hand_ids)
+        v0 = body.pose(rest, rotations, translation).vertices
+        _, sd0 = object_offsets(v0, surfaces, poses)
+    near = sd0 < cfg.near                                            # (B, H)
+    if not bool(near.any()):
+        return rotations
+    # Per finger: the hand-vertex columns of that finger, and whether it touches now.
+    column = {int(v): i for i, v in enumerate(hand_ids.tolist())}
+    fingers = [torch.tensor([column[int(v)] for v in ids.tolist() if int(v) in column],
+                            device=device) for ids in regions.right_fingers.values()]
+    touching = torch.stack([sd0[:, f].min(1).values < cfg.touch for f in fingers], 1)
+    cols = torch.nonzero(near.any(0)).reshape(-1)                   # columns near in any grasp
+    sub = body.rest(shape.to(dtype), hand_ids[cols])
+
+    limits = joint_limits(body)
+    joints = hand_joint_ids(body).to(device)
+    distal, proximal = limits.distal[joints].to(dtype), limits.proximal[joints].to(dtype)
+    signs = limits.signs[joints].to(dtype)
+    lower, upper = limits.lower[joints].to(dtype), limits.upper[joints].to(dtype)
+    anat = proximal.transpose(-1, -2) @ rotations[:, joints] @ distal
+    angles0 = swing_twist_angles(anat) * signs
+    prior = torch.full((len(joints), 1), cfg.prior, dtype=dtype, device=device)
+    parents = body.parents_tensor.to(device)[joints]
+    prior[~torch.isin(parents, joints)] = cfg.wrist_prior            # the hand's root: the wrist
+    finger_cols = [torch.nonzero(torch.isin(cols, f)).reshape(-1) for f in fingers]
+    mask = near[:, cols].to(dtype)
+    delta = torch.zeros_like(angles0, requires_grad=True)
+    opt = torch.optim.Adam([delta], lr=cfg.lr)
+
+    def pose(d):
+        angles = angles0 + d
+        rot = rotations.index_copy(
+            1, joints, proximal @ swing_twist_matrix(angles * signs) @ distal.transpose(-1, -2))
+        return rot, angles
+
+    for _ in range(cfg.iterations):
+        rot, angles = pose(delta)
+        v = body.pose(sub, rot, translation).vertices
+        _, sd = object_offsets(v, surfaces, poses)
+        loss = cfg.penetration * (mask * torch.relu(-sd).square()).sum()
+        for k, fc in enumerate(finger_cols):
+            if len(fc):
+                gap = torch.relu(sd[:, fc].min(1).values - cfg.contact)
+                loss = loss + cfg.keep * (touching[:, k] * gap.square()).sum()
+        loss = loss + (prior * delta.square()).sum()
+        over = torch.relu(lower - angles) + torch.relu(angles - upper)
+        loss = loss + cfg.limits * over.square().sum()
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+    with torch.no_grad():
+        return pose(delta)[0]

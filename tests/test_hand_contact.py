@@ -1,0 +1,52 @@
+"""Finger settling: a hand sunk into an object comes out, its touching fingers stay on it."""
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+
+from goalgrasp.body import standing_pose
+from goalgrasp.objects import ObjectSurface
+from goalgrasp.refine.gnet_refine import hand_joint_ids
+from goalgrasp.refine.hand_contact import FingerSettleConfig, settle_fingers
+
+pytestmark = pytest.mark.usefixtures("one_thread")
+
+
+def test_a_sunk_hand_comes_out_and_keeps_touching(anny_body):
+    body = anny_body
+    shape = body.default_shape()
+    rot, trans = standing_pose(body, shape, torch.zeros(1, 2), torch.zeros(1))
+    hand = body.regions.right_hand
+    with torch.no_grad():
+        v = body(rot, trans, shape, vertex_ids=hand).vertices[0]
+    # A block under the hanging hand whose top is 4 mm above the lowest fingertip.
+    lowest = v[v[:, 2].argmin()].numpy().astype(np.float64)
+    box = trimesh.creation.box(extents=(0.3, 0.3, 0.3))
+    box.apply_translation(lowest + np.array([0.0, 0.0, 0.004 - 0.15]))
+    surface = ObjectSurface(np.asarray(box.vertices), np.asarray(box.faces))
+    depth = lambda r: float(torch.relu(-surface.signed_distance(  # noqa: E731
+        body(r, trans, shape, vertex_ids=hand).vertices[0].double())).max())
+    with torch.no_grad():
+        before = depth(rot)
+    settled = settle_fingers(body, rot, trans, shape, surface,
+                             config=FingerSettleConfig(iterations=40))
+    with torch.no_grad():
+        after = depth(settled)
+        gap = float(surface.signed_distance(
+            body(settled, trans, shape, vertex_ids=hand).vertices[0].double()).min())
+    assert before > 0.003 and after < 0.5 * before          # out of the object
+    assert gap < 0.005                                      # ... and still touching it
+    others = torch.ones(body.num_joints, dtype=torch.bool)
+    others[hand_joint_ids(body)] = False
+    assert torch.equal(settled[:, others], rot[:, others])  # only the hand moved
+
+
+def test_a_hand_away_from_the_object_is_left_alone(anny_body):
+    body = anny_body
+    shape = body.default_shape()
+    rot, trans = standing_pose(body, shape, torch.zeros(1, 2), torch.zeros(1))
+    box = trimesh.creation.box(extents=(0.1, 0.1, 0.1))
+    box.apply_translation((2.0, 2.0, 0.05))
+    surface = ObjectSurface(np.asarray(box.vertices), np.asarray(box.faces))
+    assert torch.equal(settle_fingers(body, rot, trans, shape, surface), rot)
