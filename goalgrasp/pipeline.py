@@ -31,7 +31,7 @@ from goalgrasp.data.mnet_set import goal_context
 from goalgrasp.goal_grasp import GoalGraspModel
 from goalgrasp.motion import Motion
 from goalgrasp.objects import ObjectMesh, builtin_object, is_builtin, load_object, place_object
-from goalgrasp.refine.foot_contact import plant_feet
+from goalgrasp.refine.foot_contact import FootPlantConfig, plant_feet
 from goalgrasp.refine.gnet_refine import GNetRefineConfig
 from goalgrasp.refine.mnet_refine import MNetRefineConfig, refine_motions
 from goalgrasp.rollout import MotionModel, RolloutConfig, rollout
@@ -155,6 +155,7 @@ def generate(
     rollout_config: RolloutConfig | None = None,
     refine_config: MNetRefineConfig | None = None,
     gnet_refine_config: GNetRefineConfig | None = None,
+    plant_config: FootPlantConfig | None = None,
 ) -> list[Motion]:
     """Generate ``samples`` motions of a body walking up to an object and grasping it.
 
@@ -178,7 +179,7 @@ def generate(
         plant: after the refinements, pin the standing feet by moving the legs only
             (:func:`goalgrasp.refine.foot_contact.plant_feet`; our addition to the paper).
         progress: show the roll-out's progress bar.
-        rollout_config, refine_config, gnet_refine_config: stage settings.
+        rollout_config, refine_config, gnet_refine_config, plant_config: stage settings.
     Returns:
         ``samples`` :class:`~goalgrasp.motion.Motion` objects (30 fps, world frame); each
         ``meta`` holds the seed, the sample index, whether the roll-out reached the grasp
@@ -236,7 +237,8 @@ def generate(
     clock = time.perf_counter()
     if refine and plant:
         # Our addition: pin the standing feet by moving the legs only (hand path kept).
-        rot, trans = plant_feet(body_model, rot, trans, shapes, mnet.fps, lengths=lengths)
+        rot, trans = plant_feet(body_model, rot, trans, shapes, mnet.fps, plant_config,
+                                lengths=lengths)
     times["foot_planting_s"] = time.perf_counter() - clock
     clock = time.perf_counter()
     motions = []
