@@ -85,11 +85,13 @@ def _pins(soles: torch.Tensor, length: int, fps: float, cfg: FootPlantConfig
     over its first ``length`` frames (the rest, padding, weigh nothing).
 
     During a contact run the foot is pinned where it was at the run's middle frame, flattened
-    onto the ground (a run holding frame 0, the kept start pose, where it is at frame 0).
-    Between runs the foot keeps its own path shifted by the pins' horizontal offsets,
-    interpolated from the one where the last run ended to the one where the next begins, with
-    the weight
-    ``cfg.swing``: so the foot leaves and lands without a jump.
+    onto the ground (a run holding frame 0, the kept start pose, where it is at frame 0). The
+    last frame is always a contact (the body stands at the grasp). Between runs the foot keeps
+    its own path shifted by the pins' horizontal offsets, interpolated from the one where the
+    last run ended to the one where the next begins, eased out of and into the pins, with the
+    weight ``cfg.swing`` (so the foot leaves and lands without a jump), and lifted to
+    ``cfg.clearance`` mid-way when it travels more than ``cfg.step_travel`` (a step, not a
+    drag).
     """
     target = soles.clone()
     weight = torch.zeros(soles.shape[0], dtype=soles.dtype)
@@ -113,9 +115,9 @@ def _pins(soles: torch.Tensor, length: int, fps: float, cfg: FootPlantConfig
             ref[:, 2] -= ref[:, 2].min()          # its lowest vertex on the ground
         target[s:e] = ref
         weight[s:e] = 1.0
-        start, end = ref - soles[s], ref - soles[e - 1]
-        start[:, 2] = end[:, 2] = 0.0             # the swing keeps its own heights
-        offsets.append((start, end))
+        first, last = ref - soles[s], ref - soles[e - 1]
+        first[:, 2] = last[:, 2] = 0.0            # the swing keeps its own heights
+        offsets.append((first, last))
     zero = torch.zeros_like(soles[0])
     bounds = [(0, runs[0][0], zero, offsets[0][0])]  # before the first run: from frame 0
     bounds += [(runs[k][1], runs[k + 1][0], offsets[k][1], offsets[k + 1][0])
