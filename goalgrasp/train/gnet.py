@@ -29,7 +29,6 @@ import argparse
 import dataclasses
 import logging
 import os
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -45,10 +44,15 @@ from goalgrasp.data.gnet_set import (
 )
 from goalgrasp.models.blocks import rotmat_to_6d
 from goalgrasp.models.gnet import GNet, GNetConfig
+from goalgrasp.train.command import (
+    add_data_arguments,
+    add_run_arguments,
+    run_training,
+    train_config_from_args,
+)
 from goalgrasp.train.distributed import (
     DistributedContext,
     barrier,
-    cleanup_distributed,
     setup_distributed,
 )
 from goalgrasp.train.loop import TrainConfig, Trainer, TrainResult
@@ -270,27 +274,13 @@ def train_gnet(
 def add_gnet_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Add the GNet training options to ``p`` (this module's command line and the
     ``goalgrasp train gnet`` subcommand); returns ``p``."""
-    d, t = GNetConfig(), TrainConfig()
-    p.add_argument("--data", type=Path, required=True, help="folder of grasp .npz files")
-    p.add_argument("--out", type=Path, required=True, help="output folder (resumes if present)")
-    p.add_argument("--features", type=Path, default=None, help="feature folder (default "
-                   "OUT/features)")
-    p.add_argument("--gso-dir", type=Path, default=None, help="GSO object folder")
-    p.add_argument("--epochs", type=int, default=t.epochs)
-    p.add_argument("--batch-size", type=int, default=t.batch_size)
-    p.add_argument("--lr", type=float, default=t.lr)
+    d = GNetConfig()
+    add_data_arguments(p, "folder of grasp .npz files")
     p.add_argument("--width", type=int, default=d.width)
     p.add_argument("--blocks", type=int, default=d.enc_blocks, help="blocks per encoder/decoder")
     p.add_argument("--dropout", type=float, default=d.dropout)
     p.add_argument("--kl", type=float, default=GNetLossConfig().kl)
-    p.add_argument("--patience", type=int, default=t.early_stop_patience,
-                   help="early-stopping patience, epochs")
-    p.add_argument("--max-steps", type=int, default=None, help="cap on steps per epoch")
-    p.add_argument("--seed", type=int, default=t.seed)
-    p.add_argument("--threads", type=int, default=None, help="torch CPU threads")
-    p.add_argument("--device", choices=["cpu", "cuda"], default=None)
-    p.add_argument("--no-resume", action="store_true", help="start over, ignoring latest.pt")
-    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_run_arguments(p)
     return p
 
 
@@ -307,9 +297,7 @@ def config_from_args(args: argparse.Namespace) -> GNetTrainConfig:
         model=GNetConfig(width=args.width, enc_blocks=args.blocks, dec_blocks=args.blocks,
                          dropout=args.dropout),
         loss=GNetLossConfig(kl=args.kl),
-        train=TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
-                          early_stop_patience=args.patience, max_steps_per_epoch=args.max_steps,
-                          seed=args.seed, progress=not args.quiet),
+        train=train_config_from_args(args),
         device=args.device,
     )
 
@@ -317,28 +305,9 @@ def config_from_args(args: argparse.Namespace) -> GNetTrainConfig:
 def run_from_args(args: argparse.Namespace) -> int:
     """Train from parsed :func:`add_gnet_arguments` options; returns the exit code (2 with a
     one-line message on stderr for a usage or data error)."""
-    if args.threads:
-        torch.set_num_threads(args.threads)
-    try:
-        ctx = setup_distributed(args.device)
-    except ValueError as exc:
-        sys.stderr.write(f"goalgrasp train gnet: {exc}\n")
-        return 2
-    try:
-        result = train_gnet(args.data, args.out, config_from_args(args),
-                            features_dir=args.features, gso_dir=args.gso_dir,
-                            resume=not args.no_resume, ctx=ctx)
-    except (ValueError, FileNotFoundError) as exc:
-        sys.stderr.write(f"goalgrasp train gnet: {exc}\n")
-        return 2
-    finally:
-        cleanup_distributed(ctx)
-    if ctx.is_main and not args.quiet:
-        last = result.history[-1] if result.history else {}
-        sys.stderr.write(f"GNet: {len(result.history)} epochs, best vertex error "
-                         f"{result.best_metric} cm (epoch {result.best_epoch}), last "
-                         f"{last.get('val_vertex_error')}; checkpoints in {result.best.parent}\n")
-    return 0
+    return run_training(args, "gnet", "GNet", lambda ctx: train_gnet(
+        args.data, args.out, config_from_args(args), features_dir=args.features,
+        gso_dir=args.gso_dir, resume=not args.no_resume, ctx=ctx))
 
 
 def main(argv: list[str] | None = None) -> int:
