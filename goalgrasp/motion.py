@@ -43,14 +43,14 @@ import dataclasses
 import json
 import math
 import os
-import tempfile
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
+
+from goalgrasp._npz import canonical_json, write_npz_atomic
 
 if TYPE_CHECKING:
     from goalgrasp.body.base import BodyModel
@@ -69,7 +69,6 @@ MOTION_KEYS = (
 _FLOATS = ("vertices", "joints", "rotations", "translation", "shape", "object_vertices",
            "object_pose")
 _INTS = ("faces", "parents", "object_faces", "right_hand_vertex_ids", "head_vertex_ids")
-_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 _ROTATION_TOL = 1e-3
 
 
@@ -347,26 +346,10 @@ def _problem(m: Motion) -> str | None:
     if not isinstance(m.meta, dict):
         return f"meta must be a dict, got {type(m.meta).__name__}"
     try:
-        _meta_json(m.meta)
+        canonical_json(m.meta)
     except (TypeError, ValueError) as exc:
         return f"meta is not JSON-able ({exc})"
     return None
-
-
-def _json_default(value: Any) -> Any:
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, Path):
-        return str(value)
-    raise TypeError(f"{type(value).__name__} is not JSON-able")
-
-
-def _meta_json(meta: dict[str, Any]) -> str:
-    """Canonical JSON (sorted keys, no NaN) so equal content gives equal bytes."""
-    return json.dumps(meta, sort_keys=True, separators=(",", ":"), allow_nan=False,
-                      default=_json_default)
 
 
 # --- file I/O ----------------------------------------------------------------------------------
@@ -377,7 +360,7 @@ def _arrays(m: Motion) -> dict[str, np.ndarray]:
     arrays["body_model"] = np.array(m.body_model, dtype=np.str_)
     arrays["grasp_frame"] = np.array(m.grasp_frame, dtype=np.int64)
     arrays["schema_version"] = np.array(SCHEMA_VERSION, dtype=np.int64)
-    arrays["meta"] = np.array(_meta_json(m.meta), dtype=np.str_)
+    arrays["meta"] = np.array(canonical_json(m.meta), dtype=np.str_)
     return arrays
 
 
@@ -401,27 +384,7 @@ def save_motion(path: str | os.PathLike[str], motion: Motion, compress: bool = T
                          f"{path.name}.")
     motion = dataclasses.replace(motion)  # re-applies the dtype conversions
     motion.validate(label=f"motion for {str(path)!r}")
-    method = zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            with zipfile.ZipFile(fh, "w", compression=method, allowZip64=True) as zf:
-                for key, array in _arrays(motion).items():
-                    info = zipfile.ZipInfo(f"{key}.npy", date_time=_ZIP_DATE)
-                    info.compress_type = method
-                    info.create_system = 3
-                    info.external_attr = 0o644 << 16
-                    with zf.open(info, "w", force_zip64=array.nbytes > 2**31) as member:
-                        np.lib.format.write_array(member, np.asarray(array, order="C"),
-                                                  allow_pickle=False)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_npz_atomic(path, _arrays(motion), compress)
     return path
 
 

@@ -38,18 +38,16 @@ zip timestamps, canonical JSON), so a resumed corpus run can compare files.
 from __future__ import annotations
 
 import dataclasses
-import io
 import json
 import math
 import os
-import tempfile
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from goalgrasp._npz import canonical_json, write_npz_atomic
 from goalgrasp.objects import ObjectMesh, builtin_object, is_builtin, load_object
 
 __all__ = [
@@ -80,7 +78,6 @@ _REQUIRED = (
     "object_source", "object_name", "object_pose", "grasp_frame", "split", "meta",
 )
 _MESH_SUFFIXES = (".ply", ".obj", ".glb", ".stl", ".off")
-_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 _ROTATION_TOL = 1e-3
 
 
@@ -244,26 +241,10 @@ def _problem(seq: Sequence) -> str | None:
     if not isinstance(seq.meta, dict):
         return f"meta must be a dict, got {type(seq.meta).__name__}"
     try:
-        _meta_json(seq.meta)
+        canonical_json(seq.meta)
     except (TypeError, ValueError) as exc:
         return f"meta is not JSON-able ({exc})"
     return None
-
-
-def _json_default(value: Any) -> Any:
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, Path):
-        return str(value)
-    raise TypeError(f"{type(value).__name__} is not JSON-able")
-
-
-def _meta_json(meta: dict[str, Any]) -> str:
-    """Canonical JSON (sorted keys, no NaN) so equal content gives equal bytes."""
-    return json.dumps(meta, sort_keys=True, separators=(",", ":"), allow_nan=False,
-                      default=_json_default)
 
 
 def _arrays(seq: Sequence) -> dict[str, np.ndarray]:
@@ -279,7 +260,7 @@ def _arrays(seq: Sequence) -> dict[str, np.ndarray]:
         "object_pose": seq.object_pose,
         "grasp_frame": np.array(int(seq.grasp_frame), dtype=np.int64),
         "split": np.array(seq.split),
-        "meta": np.array(_meta_json(seq.meta)),
+        "meta": np.array(canonical_json(seq.meta)),
     }
     if seq.contact is not None:
         arrays["contact"] = seq.contact
@@ -307,28 +288,7 @@ def save_sequence(path: str | os.PathLike[str], seq: Sequence) -> Path:
     path = Path(path)
     seq = dataclasses.replace(seq)  # re-applies the dtype conversions of __post_init__
     seq.validate(label=f"sequence for {str(path)!r}")
-    buffer = io.BytesIO()
-    with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=6) as zf:
-        for key, array in _arrays(seq).items():
-            member = io.BytesIO()
-            np.lib.format.write_array(member, np.asarray(array, order="C"), allow_pickle=False)
-            info = zipfile.ZipInfo(f"{key}.npy", date_time=_ZIP_DATE)
-            info.compress_type = zipfile.ZIP_DEFLATED
-            info.create_system = 3
-            info.external_attr = 0o644 << 16
-            zf.writestr(info, member.getvalue(), compresslevel=6)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(buffer.getvalue())
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_npz_atomic(path, _arrays(seq))
     return path
 
 
