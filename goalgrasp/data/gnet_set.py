@@ -38,7 +38,6 @@ import bisect
 import dataclasses
 import hashlib
 import json
-import logging
 import math
 import os
 import warnings
@@ -54,6 +53,7 @@ from tqdm import tqdm
 
 from goalgrasp.body import BodyModel
 from goalgrasp.data.sequence import GSO_DIR_ENV, Sequence, load_sequence, resolve_object
+from goalgrasp.data.shards import atomic_write, open_feature_folder, read_index, write_index
 from goalgrasp.features import (
     head_direction,
     points_to_frame,
@@ -76,7 +76,6 @@ __all__ = [
     "regions_digest",
 ]
 
-logger = logging.getLogger(__name__)
 
 FEATURES_VERSION = 1
 _TENSOR_KEYS = ("rotations", "translation", "shape", "object_translation", "object_pose", "bps",
@@ -256,16 +255,6 @@ def hand_sample_positions(body: BodyModel) -> torch.Tensor:
 
 
 # --- building the shards ----------------------------------------------------------------------
-def _atomic_write(path: Path, write) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
 def find_gso_dir(data_dir: str | os.PathLike[str], gso_dir: str | os.PathLike[str] | None = None
                  ) -> str | None:
     """``gso_dir``, else ``$GOALGRASP_GSO_DIR``, else the ``objects`` folder named by the
@@ -319,53 +308,25 @@ def build_gnet_features(
     if not files:
         raise ValueError(f"no sequence files (*.npz) under {str(data_dir)!r}; make a corpus "
                          "with `goalgrasp corpus grasps --out DIR` and pass DIR/grasps.")
-    out.mkdir(parents=True, exist_ok=True)
     settings = {"version": FEATURES_VERSION, "body_model": body.name,
                 "num_joints": body.num_joints, "regions": regions_digest(body),
                 "config": config.to_dict()}
-    stat = {str(p.relative_to(data_dir)): [p.stat().st_size, p.stat().st_mtime_ns]
-            for p in files}
-    index = _read_index(out)
-    if index is not None and (index.get("settings") != settings or any(
-            stat.get(k) != v["stat"] for k, v in index["sources"].items())):
-        logger.info("feature settings or sources changed: rebuilding %s", out)
-        for shard in index["shards"]:
-            (out / shard["file"]).unlink(missing_ok=True)
-        index = None
-    if index is None:
-        index = {"settings": settings, "shards": [], "sources": {}, "skipped": {}}
-        bps = BPSBasis.create(config.bps_points, config.bps_radius, seed=config.bps_seed)
-        _atomic_write(out / "bps.pt", lambda p: torch.save(bps.state_dict(), p))
-    bps = BPSBasis.from_state_dict(torch.load(out / "bps.pt", weights_only=True))
-    done = set(index["sources"]) | set(index["skipped"])
-    pending = [p for p in files if str(p.relative_to(data_dir)) not in done]
+    folder = open_feature_folder(out, data_dir, files, settings, config.bps_points,
+                                 config.bps_radius, config.bps_seed, "GNet")
+    index, stat, bps, pending = folder.index, folder.stat, folder.bps, folder.pending
     gso = find_gso_dir(data_dir, gso_dir)
     bar = tqdm(total=len(pending), desc="GNet features", disable=not progress, unit="grasp")
     for start in range(0, len(pending), chunk):
         _build_chunk(pending[start:start + chunk], data_dir, out, body, bps, config, gso, index,
                      stat, bar)
-        _atomic_write(out / "index.json",
-                      lambda p: p.write_text(json.dumps(index, indent=1, sort_keys=True)))
+        write_index(out, index)
     bar.close()
-    _atomic_write(out / "index.json",
-                  lambda p: p.write_text(json.dumps(index, indent=1, sort_keys=True)))
+    write_index(out, index)
     if not index["shards"]:
         first = next(iter(index["skipped"].items()), ("?", "?"))
         raise ValueError(f"no usable grasp under {str(data_dir)!r} ({len(index['skipped'])} "
                          f"skipped; first: {first[0]}: {first[1]}).")
     return index
-
-
-def _read_index(out: Path) -> dict[str, Any] | None:
-    path = out / "index.json"
-    if not path.is_file() or not (out / "bps.pt").is_file():
-        return None
-    try:
-        index = json.loads(path.read_text())
-    except json.JSONDecodeError:
-        return None
-    shards_ok = all((out / s["file"]).is_file() for s in index.get("shards", []))
-    return index if shards_ok and "sources" in index else None
 
 
 def _build_chunk(files, data_dir, out, body, bps, config, gso, index, stat, bar) -> None:
@@ -413,7 +374,7 @@ def _build_chunk(files, data_dir, out, body, bps, config, gso, index, stat, bar)
                 "files": [rel for rel, _ in part],
                 "object_sources": [seq.object_source for _, seq in part],
             }
-            _atomic_write(out / name, lambda p, shard=shard: torch.save(shard, p))
+            atomic_write(out / name, lambda p, shard=shard: torch.save(shard, p))
             index["shards"].append({"file": name, "split": split, "count": len(part)})
             for rel, _ in part:
                 index["sources"][rel] = {"stat": stat[rel], "shard": name, "split": split}
@@ -435,7 +396,7 @@ class GNetShardDataset(torch.utils.data.Dataset):
     def __init__(self, features_dir: str | os.PathLike[str], split: str = "train",
                  max_cached_shards: int = 16) -> None:
         self.root = Path(features_dir)
-        index = _read_index(self.root)
+        index = read_index(self.root)
         if index is None:
             raise ValueError(f"{str(self.root)!r} holds no GNet features; build them with "
                              "build_gnet_features(data_dir, features_dir, body).")

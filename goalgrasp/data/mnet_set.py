@@ -54,8 +54,6 @@ from __future__ import annotations
 
 import bisect
 import dataclasses
-import json
-import logging
 import os
 import warnings
 from collections import OrderedDict
@@ -72,6 +70,7 @@ from goalgrasp._checks import check_shape
 from goalgrasp.body import BodyModel, RestState
 from goalgrasp.data.gnet_set import find_gso_dir, object_centre_local, regions_digest
 from goalgrasp.data.sequence import Sequence, load_sequence, resolve_object
+from goalgrasp.data.shards import atomic_write, open_feature_folder, read_index, write_index
 from goalgrasp.features import body_frame, directions_to_frame, points_to_frame
 from goalgrasp.models.blocks import rotmat_to_6d
 from goalgrasp.objects import BPSBasis
@@ -92,7 +91,6 @@ __all__ = [
     "window_targets",
 ]
 
-logger = logging.getLogger(__name__)
 
 MNET_FEATURES_VERSION = 1
 #: The network inputs of a window (``goal_offsets`` and ``goal_root`` only with ``goal_body``).
@@ -324,16 +322,6 @@ def window_targets(
 
 
 # --- building the shards ---------------------------------------------------------------------
-def _atomic_write(path: Path, write) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
 @torch.no_grad()
 def sequence_frames(body: BodyModel, seq: Sequence, centre_local: np.ndarray, bps: BPSBasis
                     ) -> dict[str, torch.Tensor]:
@@ -396,26 +384,12 @@ def build_mnet_features(
         raise ValueError(f"no sequence files (*.npz) under {str(data_dir)!r}; make motions with "
                          "`goalgrasp corpus motions --grasps G --n N --out DIR` and pass "
                          "DIR/motions.")
-    out.mkdir(parents=True, exist_ok=True)
     settings = {"version": MNET_FEATURES_VERSION, "kind": "mnet", "body_model": body.name,
                 "num_joints": body.num_joints, "regions": regions_digest(body),
                 "config": config.stored()}
-    stat = {str(p.relative_to(data_dir)): [p.stat().st_size, p.stat().st_mtime_ns]
-            for p in files}
-    index = _read_index(out)
-    if index is not None and (index.get("settings") != settings or any(
-            stat.get(k) != v["stat"] for k, v in index["sources"].items())):
-        logger.info("MNet feature settings or sources changed: rebuilding %s", out)
-        for shard in index["shards"]:
-            (out / shard["file"]).unlink(missing_ok=True)
-        index = None
-    if index is None:
-        index = {"settings": settings, "shards": [], "sources": {}, "skipped": {}}
-        bps = BPSBasis.create(config.bps_points, config.bps_radius, seed=config.bps_seed)
-        _atomic_write(out / "bps.pt", lambda p: torch.save(bps.state_dict(), p))
-    bps = BPSBasis.from_state_dict(torch.load(out / "bps.pt", weights_only=True))
-    done = set(index["sources"]) | set(index["skipped"])
-    pending = [p for p in files if str(p.relative_to(data_dir)) not in done]
+    folder = open_feature_folder(out, data_dir, files, settings, config.bps_points,
+                                 config.bps_radius, config.bps_seed, "MNet")
+    index, stat, bps, pending = folder.index, folder.stat, folder.bps, folder.pending
     gso = find_gso_dir(data_dir, gso_dir)
     centres: dict[str, np.ndarray | str] = {}
     pieces: dict[str, list[tuple[str, Sequence, dict[str, torch.Tensor]]]] = {}
@@ -445,13 +419,13 @@ def build_mnet_features(
             if len(split) >= config.shard_size:
                 _write_shard(out, seq.split, split, stat, index)
                 split.clear()
-                _write_index(out, index)
+                write_index(out, index)
         bar.update(1)
     for split, items in pieces.items():
         if items:
             _write_shard(out, split, items, stat, index)
     bar.close()
-    _write_index(out, index)
+    write_index(out, index)
     if not index["shards"]:
         first = next(iter(index["skipped"].items()), ("?", "?"))
         raise ValueError(f"no usable motion under {str(data_dir)!r} ({len(index['skipped'])} "
@@ -471,11 +445,6 @@ def _sequence_problem(seq: Sequence, body: BodyModel, config: MNetFeatureConfig)
     return None
 
 
-def _write_index(out: Path, index: dict[str, Any]) -> None:
-    _atomic_write(out / "index.json",
-                  lambda p: p.write_text(json.dumps(index, indent=1, sort_keys=True)))
-
-
 def _write_shard(out: Path, split: str, items, stat, index) -> None:
     number = sum(1 for sh in index["shards"] if sh["split"] == split)
     name = f"{split}_{number:05d}.pt"
@@ -487,23 +456,11 @@ def _write_shard(out: Path, split: str, items, stat, index) -> None:
     tensors["starts"] = torch.cumsum(lengths, 0) - lengths
     shard = {"tensors": tensors, "files": [it[0] for it in items],
              "object_sources": [it[1].object_source for it in items]}
-    _atomic_write(out / name, lambda p: torch.save(shard, p))
+    atomic_write(out / name, lambda p: torch.save(shard, p))
     index["shards"].append({"file": name, "split": split, "sequences": len(items),
                             "frames": int(lengths.sum()), "lengths": lengths.tolist()})
     for rel, _, _ in items:
         index["sources"][rel] = {"stat": stat[rel], "shard": name, "split": split}
-
-
-def _read_index(out: Path) -> dict[str, Any] | None:
-    path = out / "index.json"
-    if not path.is_file() or not (out / "bps.pt").is_file():
-        return None
-    try:
-        index = json.loads(path.read_text())
-    except json.JSONDecodeError:
-        return None
-    ok = all((out / s["file"]).is_file() for s in index.get("shards", []))
-    return index if ok and "sources" in index else None
 
 
 # --- reading the shards ----------------------------------------------------------------------
@@ -528,7 +485,7 @@ class MNetWindowDataset(torch.utils.data.Dataset):
     def __init__(self, features_dir: str | os.PathLike[str], split: str,
                  config: MNetFeatureConfig, body: BodyModel, max_cached_shards: int = 8) -> None:
         self.root = Path(features_dir)
-        index = _read_index(self.root)
+        index = read_index(self.root)
         if index is None or index.get("settings", {}).get("kind") != "mnet":
             raise ValueError(f"{str(self.root)!r} holds no MNet features; build them with "
                              "build_mnet_features(data_dir, features_dir, body).")
