@@ -24,7 +24,7 @@ from typing import Literal
 import numpy as np
 import torch
 
-from goalgrasp.body import BodyModel, create_body
+from goalgrasp.body import BodyModel
 from goalgrasp.data.gnet_set import approach_frame, object_centre_local
 from goalgrasp.features import points_to_frame
 from goalgrasp.models.gnet import GNet, GNetConfig
@@ -32,7 +32,7 @@ from goalgrasp.objects import BPSBasis, ObjectMesh, ObjectSurface, place_object,
 from goalgrasp.objects.sdf_grid import SDFGrid
 from goalgrasp.refine.gnet_refine import GNetRefineConfig, refine_grasps
 from goalgrasp.refine.hand_contact import FingerSettleConfig, settle_fingers
-from goalgrasp.train.checkpoint import check_body, load_checkpoint
+from goalgrasp.train.checkpoint import load_trained
 
 __all__ = ["DEFAULT_WEIGHTS", "GoalGrasps", "GoalGraspModel"]
 
@@ -127,21 +127,9 @@ class GoalGraspModel:
             FileNotFoundError: no file at ``path`` (the message says how to train one).
             ValueError: corrupt checkpoint, not a GNet, or another body backend.
         """
-        file = Path(path) if path is not None else DEFAULT_WEIGHTS
-        if not file.is_file():
-            raise FileNotFoundError(
-                f"no GNet weights at {str(file)!r}; train one with `goalgrasp train gnet --data "
-                "CORPUS/grasps --out runs/gnet` (or `python -m goalgrasp.train.gnet --data ... "
-                "--out ...`) and load runs/gnet/checkpoints/best.pt."
-            )
-        ckpt = load_checkpoint(file, body=body, kind="gnet")
-        body = body if body is not None else create_body(ckpt.body_model)
-        check_body(ckpt, body, label=str(file))
+        ckpt, body, bps = load_trained(path, DEFAULT_WEIGHTS, "gnet", "CORPUS/grasps", body)
         net = GNet(GNetConfig.from_dict(ckpt.model_config))
         net.load_state_dict(ckpt.model_state)
-        if ckpt.bps_points is None:
-            raise ValueError(f"checkpoint {str(file)!r} holds no BPS basis; retrain it.")
-        bps = BPSBasis.from_tensor(ckpt.bps_points, ckpt.bps_radius)
         samples = int(ckpt.extra.get("features", {}).get("bps_surface_samples", 4096))
         return cls(net.to(device), body.to(device), bps.to(device), samples, nearest=nearest)
 

@@ -31,7 +31,7 @@ import torch
 from tqdm import tqdm
 
 from goalgrasp._checks import check_shape
-from goalgrasp.body import BodyModel, create_body
+from goalgrasp.body import BodyModel
 from goalgrasp.data.mnet_set import (
     GoalContext,
     MNetFeatureConfig,
@@ -41,7 +41,7 @@ from goalgrasp.data.mnet_set import (
 )
 from goalgrasp.models.mnet import MNet, MNetConfig
 from goalgrasp.objects import BPSBasis, ObjectSurface
-from goalgrasp.train.checkpoint import check_body, load_checkpoint
+from goalgrasp.train.checkpoint import load_trained
 
 __all__ = ["DEFAULT_MNET_WEIGHTS", "STOP_REASONS", "MotionModel", "RolloutConfig", "RolloutResult",
            "object_distances", "predict_frames", "rollout"]
@@ -88,21 +88,9 @@ class MotionModel:
             FileNotFoundError: no file at ``path`` (the message says how to train one).
             ValueError: corrupt checkpoint, not an MNet, or another body backend.
         """
-        file = Path(path) if path is not None else DEFAULT_MNET_WEIGHTS
-        if not file.is_file():
-            raise FileNotFoundError(
-                f"no MNet weights at {str(file)!r}; train one with `goalgrasp train mnet --data "
-                "CORPUS/motions --out runs/mnet` (or `python -m goalgrasp.train.mnet --data ... "
-                "--out ...`) and load runs/mnet/checkpoints/best.pt."
-            )
-        ckpt = load_checkpoint(file, body=body, kind="mnet")
-        body = body if body is not None else create_body(ckpt.body_model)
-        check_body(ckpt, body, label=str(file))
+        ckpt, body, bps = load_trained(path, DEFAULT_MNET_WEIGHTS, "mnet", "CORPUS/motions", body)
         net = MNet(MNetConfig.from_dict(ckpt.model_config))
         net.load_state_dict(ckpt.model_state)
-        if ckpt.bps_points is None:
-            raise ValueError(f"checkpoint {str(file)!r} holds no BPS basis; retrain it.")
-        bps = BPSBasis.from_tensor(ckpt.bps_points, ckpt.bps_radius)
         features = MNetFeatureConfig.from_dict(ckpt.extra.get("features", {}))
         return cls(net.to(device), body.to(device), bps.to(device), features)
 

@@ -14,12 +14,15 @@ import os
 import random
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
 
 from goalgrasp.body import BodyModel
+
+if TYPE_CHECKING:
+    from goalgrasp.objects import BPSBasis
 
 __all__ = [
     "CHECKPOINT_FORMAT",
@@ -29,6 +32,7 @@ __all__ = [
     "check_body",
     "export_weights",
     "load_checkpoint",
+    "load_trained",
     "restore_rng_state",
     "save_checkpoint",
 ]
@@ -200,3 +204,39 @@ def export_weights(
         ckpt.model_state = {k: v.half() if v.is_floating_point() else v
                             for k, v in ckpt.model_state.items()}
     return save_checkpoint(destination, ckpt)
+
+
+def load_trained(path: str | os.PathLike[str] | None, default: Path, kind: str,
+                 data_hint: str, body: BodyModel | None = None
+                 ) -> tuple[Checkpoint, BodyModel, BPSBasis]:
+    """What loading a trained network for inference needs, for GNet and MNet alike.
+
+    Args:
+        path: a checkpoint or exported weights file, or None for ``default``.
+        default: the shipped weights of this network.
+        kind: ``"gnet"`` or ``"mnet"``.
+        data_hint: the training data folder the message suggests (``CORPUS/grasps``).
+        body: the body model to use (default: the checkpoint's backend).
+    Returns:
+        the validated checkpoint, the body model and the checkpoint's BPS basis.
+    Raises:
+        FileNotFoundError: no file (the message says how to train one).
+        ValueError: corrupt, another kind, another body backend, or no BPS basis.
+    """
+    from goalgrasp.body import create_body
+    from goalgrasp.objects import BPSBasis
+
+    file = Path(path) if path is not None else default
+    if not file.is_file():
+        label = kind[0].upper() + "Net"
+        raise FileNotFoundError(
+            f"no {label} weights at {str(file)!r}; train one with `goalgrasp train {kind} "
+            f"--data {data_hint} --out runs/{kind}` (or `python -m goalgrasp.train.{kind} "
+            f"--data ... --out ...`) and load runs/{kind}/checkpoints/best.pt."
+        )
+    ckpt = load_checkpoint(file, body=body, kind=kind)
+    body = body if body is not None else create_body(ckpt.body_model)
+    check_body(ckpt, body, label=str(file))
+    if ckpt.bps_points is None:
+        raise ValueError(f"checkpoint {str(file)!r} holds no BPS basis; retrain it.")
+    return ckpt, body, BPSBasis.from_tensor(ckpt.bps_points, ckpt.bps_radius)
