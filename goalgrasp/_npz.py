@@ -8,14 +8,14 @@ half of one. Metadata is canonical JSON (sorted keys, no NaN).
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from goalgrasp._atomic import atomic_path
 
 __all__ = ["canonical_json", "write_npz_atomic"]
 
@@ -48,23 +48,13 @@ def write_npz_atomic(path: Path, arrays: Mapping[str, np.ndarray], compress: boo
         compress: deflate the members (zlib level 6), or store them.
     """
     method = zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            with zipfile.ZipFile(fh, "w", compression=method, allowZip64=True) as zf:
-                for key, array in arrays.items():
-                    info = zipfile.ZipInfo(f"{key}.npy", date_time=_ZIP_DATE)
-                    info.compress_type = method
-                    info.create_system = 3
-                    info.external_attr = 0o644 << 16
-                    array = np.asarray(array, order="C")
-                    with zf.open(info, "w", force_zip64=array.nbytes > 2**31) as member:
-                        np.lib.format.write_array(member, array, allow_pickle=False)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        with zipfile.ZipFile(fh, "w", compression=method, allowZip64=True) as zf:
+            for key, array in arrays.items():
+                info = zipfile.ZipInfo(f"{key}.npy", date_time=_ZIP_DATE)
+                info.compress_type = method
+                info.create_system = 3
+                info.external_attr = 0o644 << 16
+                array = np.asarray(array, order="C")
+                with zf.open(info, "w", force_zip64=array.nbytes > 2**31) as member:
+                    np.lib.format.write_array(member, array, allow_pickle=False)

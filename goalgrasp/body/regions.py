@@ -31,6 +31,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from goalgrasp._atomic import atomic_path
+
 __all__ = [
     "VertexRegions",
     "BODY_SAMPLE_COUNTS",
@@ -261,7 +263,6 @@ def load_or_compute_regions(
     regions = compute_regions(rest_vertices, faces, skin_weights, skin_indices, joint_names,
                               part_joints)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(f".tmp{os.getpid()}")
-    tmp.write_text(json.dumps(regions.to_dict()))
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(regions.to_dict()))
     return regions

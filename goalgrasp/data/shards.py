@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +17,7 @@ from typing import Any
 
 import torch
 
+from goalgrasp._atomic import atomic_path
 from goalgrasp.objects import BPSBasis
 
 __all__ = ["FeatureFolder", "atomic_write", "open_feature_folder", "read_index", "write_index"]
@@ -26,14 +26,10 @@ logger = logging.getLogger(__name__)
 
 
 def atomic_write(path: Path, write: Callable[[Path], Any]) -> None:
-    """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it to ``path``."""
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
+    """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it onto ``path``
+    (:func:`goalgrasp._atomic.atomic_path`)."""
+    with atomic_path(path) as tmp:
         write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
 
 
 def read_index(out: Path) -> dict[str, Any] | None:

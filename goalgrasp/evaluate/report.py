@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import struct
 import zlib
 from pathlib import Path
@@ -25,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from goalgrasp._atomic import atomic_path
 from goalgrasp.evaluate.summary import band_of, group_rows, summarise, values
 from goalgrasp.evaluate.svg import Series, chart_svg, histogram_svg
 
@@ -53,9 +53,8 @@ CMU_LABEL = "CMU mocap"
 def write_text(path: Path, text: str) -> Path:
     """Write ``text`` to ``path`` atomically (temporary file, then ``os.replace``)."""
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
     return path
 
 

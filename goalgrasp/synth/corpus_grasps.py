@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from goalgrasp._atomic import atomic_path
 from goalgrasp.synth.scenes import (
     ObjectEntry,
     builtin_pool,
@@ -56,9 +57,8 @@ def object_pool(objects: str) -> list[ObjectEntry]:
 
 
 def _atomic_json(path: Path, data: Any) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(json.dumps(data, indent=1, sort_keys=True))
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(data, indent=1, sort_keys=True))
 
 
 # --- worker --------------------------------------------------------------------------------

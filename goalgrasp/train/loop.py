@@ -19,7 +19,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,6 +28,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from goalgrasp._atomic import atomic_path
 from goalgrasp.train.checkpoint import (
     Checkpoint,
     capture_rng_state,
@@ -301,6 +301,5 @@ class Trainer:
         if improved:
             save_checkpoint(self.best, ckpt)
         save_checkpoint(self.latest, ckpt)
-        tmp = self.out_dir / f".history.json.tmp{os.getpid()}"
-        tmp.write_text(json.dumps(history, indent=1))
-        os.replace(tmp, self.out_dir / "history.json")
+        with atomic_path(self.out_dir / "history.json") as tmp:
+            tmp.write_text(json.dumps(history, indent=1))
