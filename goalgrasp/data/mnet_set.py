@@ -67,6 +67,7 @@ import torch
 from tqdm import tqdm
 
 from goalgrasp._checks import check_shape
+from goalgrasp._config import DictConfig
 from goalgrasp.body import BodyModel, RestState
 from goalgrasp.data.gnet_set import find_gso_dir, object_centre_local, regions_digest
 from goalgrasp.data.sequence import Sequence, load_sequence, resolve_object
@@ -101,7 +102,7 @@ _SEQ_KEYS = ("shape", "goal_bps", "object_centre", "starts", "lengths")
 
 
 @dataclass
-class MNetFeatureConfig:
+class MNetFeatureConfig(DictConfig):
     """Settings of the windows (a change of the stored part rebuilds the shards)."""
 
     past_frames: int = 5
@@ -124,19 +125,6 @@ class MNetFeatureConfig:
     """Frame rate the sequences must have (velocities are per second)."""
     shard_size: int = 32
     """Sequences per shard file."""
-
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> MNetFeatureConfig:
-        """Rebuild from :meth:`to_dict`; unknown keys raise ValueError naming them."""
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"unknown MNetFeatureConfig fields {unknown}; known: "
-                             f"{sorted(known)}.")
-        return cls(**data)
 
     def stored(self) -> dict[str, Any]:
         """The settings the shards depend on (windows are assembled on the fly)."""

@@ -20,22 +20,21 @@ mean and softplus standard deviation of a diagonal Gaussian).
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
-from typing import Any
 
 import torch
 import torch.nn.functional as F
 from torch import nn
 
 from goalgrasp._checks import check_shape
+from goalgrasp._config import DictConfig
 from goalgrasp.models.blocks import ResBlock, rot6d_to_rotmat, rotmat_to_6d
 
 __all__ = ["GNetConfig", "GNetOutput", "GNet"]
 
 
 @dataclass
-class GNetConfig:
+class GNetConfig(DictConfig):
     """Every size of GNet (saved with each checkpoint).
 
     The defaults (about 4.4 M parameters, a 17.6 MB float32 file) suit CPU training on a
@@ -64,18 +63,6 @@ class GNetConfig:
     """Dropout after each residual block (training only)."""
     concat_input: bool = True
     """Blocks after the first also read the network's input."""
-
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> GNetConfig:
-        """Rebuild from :meth:`to_dict`; unknown keys raise ValueError naming them."""
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"unknown GNetConfig fields {unknown}; known: {sorted(known)}.")
-        return cls(**data)
 
     @property
     def encoder_in(self) -> int:

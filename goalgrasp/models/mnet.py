@@ -23,22 +23,21 @@ with per-output ``mean`` and ``std`` buffers set from the training targets
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
 
 import torch
 from torch import nn
 
 from goalgrasp._checks import check_shape
+from goalgrasp._config import DictConfig
 from goalgrasp.models.blocks import ResBlock, rot6d_to_rotmat
 
 __all__ = ["MNetConfig", "MNetOutput", "MNet"]
 
 
 @dataclass
-class MNetConfig:
+class MNetConfig(DictConfig):
     """Every size of MNet (saved with each checkpoint).
 
     The defaults (about 5.7 M parameters, a 23 MB float32 file) suit the Anny backend.
@@ -68,18 +67,6 @@ class MNetConfig:
     """Size of each future frame's code."""
     dropout: float = 0.1
     """Dropout after each residual block (training only)."""
-
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> MNetConfig:
-        """Rebuild from :meth:`to_dict`; unknown keys raise ValueError naming them."""
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"unknown MNetConfig fields {unknown}; known: {sorted(known)}.")
-        return cls(**data)
 
     def input_shapes(self) -> dict[str, tuple[int, ...]]:
         """Per-window shape of each input (without the batch dimension), in input order."""
