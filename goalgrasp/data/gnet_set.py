@@ -34,14 +34,12 @@ or a changed or removed source rebuild everything.
 
 from __future__ import annotations
 
-import bisect
 import dataclasses
 import hashlib
 import json
 import math
 import os
 import warnings
-from collections import OrderedDict
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -53,7 +51,13 @@ from tqdm import tqdm
 
 from goalgrasp.body import BodyModel
 from goalgrasp.data.sequence import GSO_DIR_ENV, Sequence, load_sequence, resolve_object
-from goalgrasp.data.shards import atomic_write, open_feature_folder, read_index, write_index
+from goalgrasp.data.shards import (
+    ShardedSplit,
+    atomic_write,
+    open_feature_folder,
+    read_index,
+    write_index,
+)
 from goalgrasp.features import (
     head_direction,
     points_to_frame,
@@ -381,7 +385,7 @@ def _build_chunk(files, data_dir, out, body, bps, config, gso, index, stat, bar)
 
 
 # --- reading the shards -----------------------------------------------------------------------
-class GNetShardDataset(torch.utils.data.Dataset):
+class GNetShardDataset(ShardedSplit):
     """The grasps of one split, loaded shard by shard on demand (an LRU of shards in memory).
 
     Items are dicts of float32 tensors (keys of the module docstring) plus ``"item"`` (its
@@ -395,52 +399,19 @@ class GNetShardDataset(torch.utils.data.Dataset):
 
     def __init__(self, features_dir: str | os.PathLike[str], split: str = "train",
                  max_cached_shards: int = 16) -> None:
-        self.root = Path(features_dir)
-        index = read_index(self.root)
+        root = Path(features_dir)
+        index = read_index(root)
         if index is None:
-            raise ValueError(f"{str(self.root)!r} holds no GNet features; build them with "
+            raise ValueError(f"{str(root)!r} holds no GNet features; build them with "
                              "build_gnet_features(data_dir, features_dir, body).")
         self.settings = index["settings"]
-        self.shards = [s for s in index["shards"] if s["split"] == split]
-        if not self.shards:
+        shards = [s for s in index["shards"] if s["split"] == split]
+        if not shards:
             splits = sorted({s["split"] for s in index["shards"]})
-            raise ValueError(f"no {split!r} grasps in {str(self.root)!r}; splits there: {splits}.")
+            raise ValueError(f"no {split!r} grasps in {str(root)!r}; splits there: {splits}.")
         self.split = split
-        self.shard_sizes = [int(s["count"]) for s in self.shards]
-        self._starts = np.cumsum([0] + self.shard_sizes).tolist()
-        self._cache: OrderedDict[int, dict[str, Any]] = OrderedDict()
-        self.max_cached_shards = max(1, int(max_cached_shards))
-
-    def bps(self) -> BPSBasis:
-        """The BPS basis the features were computed with."""
-        return BPSBasis.from_state_dict(torch.load(self.root / "bps.pt", weights_only=True))
-
-    def __len__(self) -> int:
-        return self._starts[-1]
-
-    def shard(self, k: int) -> dict[str, Any]:
-        """Shard ``k`` of this split: ``tensors`` (name -> (n, ...)), ``files``,
-        ``object_sources``."""
-        if k in self._cache:
-            self._cache.move_to_end(k)
-            return self._cache[k]
-        path = self.root / self.shards[k]["file"]
-        try:
-            data = torch.load(path, weights_only=True)
-        except Exception as exc:  # torch raises many types for damaged files
-            raise ValueError(f"feature shard {str(path)!r} is unreadable ({type(exc).__name__}); "
-                             "delete the features folder to rebuild it.") from exc
-        self._cache[k] = data
-        while len(self._cache) > self.max_cached_shards:
-            self._cache.popitem(last=False)
-        return data
-
-    def locate(self, i: int) -> tuple[int, int]:
-        """(shard, row) of item ``i``."""
-        if not 0 <= i < len(self):
-            raise IndexError(f"item {i} outside 0..{len(self) - 1}.")
-        k = bisect.bisect_right(self._starts, i) - 1
-        return k, i - self._starts[k]
+        self._open(root, shards, max_cached_shards)
+        self._set_sizes([int(s["count"]) for s in shards])
 
     def source(self, i: int) -> tuple[str, str]:
         """(sequence file relative to the data folder, object source) of item ``i``."""

@@ -52,11 +52,9 @@ BPS, object centre), and :class:`MNetWindowDataset` assembles a batch of windows
 
 from __future__ import annotations
 
-import bisect
 import dataclasses
 import os
 import warnings
-from collections import OrderedDict
 from collections.abc import Sequence as SequenceABC
 from dataclasses import dataclass
 from pathlib import Path
@@ -71,7 +69,13 @@ from goalgrasp._config import DictConfig
 from goalgrasp.body import BodyModel, RestState
 from goalgrasp.data.gnet_set import find_gso_dir, object_centre_local, regions_digest
 from goalgrasp.data.sequence import Sequence, load_sequence, resolve_object
-from goalgrasp.data.shards import atomic_write, open_feature_folder, read_index, write_index
+from goalgrasp.data.shards import (
+    ShardedSplit,
+    atomic_write,
+    open_feature_folder,
+    read_index,
+    write_index,
+)
 from goalgrasp.features import body_frame, directions_to_frame, points_to_frame
 from goalgrasp.models.blocks import rotmat_to_6d
 from goalgrasp.objects import BPSBasis
@@ -452,7 +456,7 @@ def _write_shard(out: Path, split: str, items, stat, index) -> None:
 
 
 # --- reading the shards ----------------------------------------------------------------------
-class MNetWindowDataset(torch.utils.data.Dataset):
+class MNetWindowDataset(ShardedSplit):
     """The windows of one split (module docstring), assembled from shards loaded on demand.
 
     An item is a dict of float32 tensors: the inputs (:data:`INPUT_KEYS` present for the
@@ -470,80 +474,46 @@ class MNetWindowDataset(torch.utils.data.Dataset):
         max_cached_shards: shards kept in memory.
     """
 
+    item_name = "window"
+
     def __init__(self, features_dir: str | os.PathLike[str], split: str,
                  config: MNetFeatureConfig, body: BodyModel, max_cached_shards: int = 8) -> None:
-        self.root = Path(features_dir)
-        index = read_index(self.root)
+        root = Path(features_dir)
+        index = read_index(root)
         if index is None or index.get("settings", {}).get("kind") != "mnet":
-            raise ValueError(f"{str(self.root)!r} holds no MNet features; build them with "
+            raise ValueError(f"{str(root)!r} holds no MNet features; build them with "
                              "build_mnet_features(data_dir, features_dir, body).")
         if index["settings"]["config"] != config.stored():
-            raise ValueError(f"{str(self.root)!r} was built with other settings "
+            raise ValueError(f"{str(root)!r} was built with other settings "
                              f"({index['settings']['config']}); rebuild it with "
                              "build_mnet_features or pass the same config.")
         if index["settings"]["regions"] != regions_digest(body):
-            raise ValueError(f"{str(self.root)!r} was built with other {body.name} vertex "
+            raise ValueError(f"{str(root)!r} was built with other {body.name} vertex "
                              "regions; rebuild it.")
         self.config, self.split = config, split
-        self.shards = [s for s in index["shards"] if s["split"] == split]
-        if not self.shards:
+        shards = [s for s in index["shards"] if s["split"] == split]
+        if not shards:
             splits = sorted({s["split"] for s in index["shards"]})
-            raise ValueError(f"no {split!r} motions in {str(self.root)!r}; splits there: "
+            raise ValueError(f"no {split!r} motions in {str(root)!r}; splits there: "
                              f"{splits}.")
         self.hand = region_positions(body, body.regions.right_hand_sample)
         self._windows: list[tuple[torch.Tensor, torch.Tensor]] = []
-        self._cache: OrderedDict[int, dict[str, Any]] = OrderedDict()
-        self.max_cached_shards = max(1, int(max_cached_shards))
+        self._open(root, shards, max_cached_shards)
         sizes = []
-        for k, entry in enumerate(self.shards):
-            lengths = entry.get("lengths") or self._load(k)["tensors"]["lengths"].tolist()
+        for k, entry in enumerate(shards):
+            lengths = entry.get("lengths") or self.shard(k)["tensors"]["lengths"].tolist()
             seq = torch.cat([torch.full((len(range(0, int(n) - 1, config.stride)),), i)
                              for i, n in enumerate(lengths)])
             cur = torch.cat([torch.arange(0, int(n) - 1, config.stride) for n in lengths])
             self._windows.append((seq, cur))
             sizes.append(len(seq))
-        self.shard_sizes = sizes
-        self._starts = np.cumsum([0] + sizes).tolist()
-
-    def bps(self) -> BPSBasis:
-        """The basis the goal-hand BPS was computed with."""
-        return BPSBasis.from_state_dict(torch.load(self.root / "bps.pt", weights_only=True))
-
-    def __len__(self) -> int:
-        return self._starts[-1]
-
-    def _load(self, k: int) -> dict[str, Any]:
-        if k in self._cache:
-            self._cache.move_to_end(k)
-            return self._cache[k]
-        path = self.root / self.shards[k]["file"]
-        try:
-            data = torch.load(path, weights_only=True)
-        except Exception as exc:  # torch raises many types for damaged files
-            raise ValueError(f"feature shard {str(path)!r} is unreadable ({type(exc).__name__}); "
-                             "delete the features folder to rebuild it.") from exc
-        self._cache[k] = data
-        while len(self._cache) > self.max_cached_shards:
-            self._cache.popitem(last=False)
-        return data
-
-    def shard(self, k: int) -> dict[str, Any]:
-        """Shard ``k`` of this split: ``tensors`` (frame and sequence arrays), ``files``,
-        ``object_sources``."""
-        return self._load(k)
-
-    def locate(self, i: int) -> tuple[int, int]:
-        """(shard, window within it) of item ``i``."""
-        if not 0 <= i < len(self):
-            raise IndexError(f"window {i} outside 0..{len(self) - 1}.")
-        k = bisect.bisect_right(self._starts, i) - 1
-        return k, i - self._starts[k]
+        self._set_sizes(sizes)
 
     def window(self, i: int) -> tuple[str, int]:
         """(sequence file relative to the data folder, current frame) of item ``i``."""
         k, j = self.locate(int(i))
         seq, cur = self._windows[k]
-        return self._load(k)["files"][int(seq[j])], int(cur[j])
+        return self.shard(k)["files"][int(seq[j])], int(cur[j])
 
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
         return {k: v[0] for k, v in self.__getitems__([int(i)]).items()}
@@ -558,7 +528,7 @@ class MNetWindowDataset(torch.utils.data.Dataset):
         for k, rows in groups.items():
             seq, cur = self._windows[k]
             j = torch.tensor([located[r][1] for r in rows])
-            part = self._assemble(self._load(k)["tensors"], seq[j], cur[j])
+            part = self._assemble(self.shard(k)["tensors"], seq[j], cur[j])
             if len(groups) == 1:
                 out = part
                 break

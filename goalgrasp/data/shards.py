@@ -8,19 +8,23 @@ otherwise only the new sources are pending. Every file is written atomically.
 
 from __future__ import annotations
 
+import bisect
 import json
 import logging
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 
 from goalgrasp._atomic import atomic_path
 from goalgrasp.objects import BPSBasis
 
-__all__ = ["FeatureFolder", "atomic_write", "open_feature_folder", "read_index", "write_index"]
+__all__ = ["FeatureFolder", "ShardedSplit", "atomic_write", "open_feature_folder", "read_index",
+           "write_index"]
 
 logger = logging.getLogger(__name__)
 
@@ -91,3 +95,54 @@ def open_feature_folder(out: Path, data_dir: Path, files: list[Path], settings: 
     done = set(index["sources"]) | set(index["skipped"])
     pending = [p for p in files if str(p.relative_to(data_dir)) not in done]
     return FeatureFolder(index=index, stat=stat, bps=bps, pending=pending)
+
+
+class ShardedSplit(torch.utils.data.Dataset):
+    """Base of the datasets over one split of a feature folder: its shards, loaded on demand
+    into an LRU of ``max_cached_shards``, and the mapping of item indices to (shard, row).
+
+    Subclasses call :meth:`_open` with the split's shard entries, then :meth:`_set_sizes`
+    with the items per shard.
+    """
+
+    item_name = "item"
+
+    def _open(self, root: Path, shards: list[dict[str, Any]], max_cached_shards: int) -> None:
+        self.root = root
+        self.shards = shards
+        self._cache: OrderedDict[int, dict[str, Any]] = OrderedDict()
+        self.max_cached_shards = max(1, int(max_cached_shards))
+
+    def _set_sizes(self, sizes: list[int]) -> None:
+        self.shard_sizes = list(sizes)
+        self._starts = np.cumsum([0] + self.shard_sizes).tolist()
+
+    def bps(self) -> BPSBasis:
+        """The BPS basis the features were computed with."""
+        return BPSBasis.from_state_dict(torch.load(self.root / "bps.pt", weights_only=True))
+
+    def __len__(self) -> int:
+        return self._starts[-1]
+
+    def shard(self, k: int) -> dict[str, Any]:
+        """Shard ``k`` of this split: ``tensors``, ``files``, ``object_sources``."""
+        if k in self._cache:
+            self._cache.move_to_end(k)
+            return self._cache[k]
+        path = self.root / self.shards[k]["file"]
+        try:
+            data = torch.load(path, weights_only=True)
+        except Exception as exc:  # torch raises many types for damaged files
+            raise ValueError(f"feature shard {str(path)!r} is unreadable ({type(exc).__name__}); "
+                             "delete the features folder to rebuild it.") from exc
+        self._cache[k] = data
+        while len(self._cache) > self.max_cached_shards:
+            self._cache.popitem(last=False)
+        return data
+
+    def locate(self, i: int) -> tuple[int, int]:
+        """(shard, row within it) of item ``i``."""
+        if not 0 <= i < len(self):
+            raise IndexError(f"{self.item_name} {i} outside 0..{len(self) - 1}.")
+        k = bisect.bisect_right(self._starts, i) - 1
+        return k, i - self._starts[k]
