@@ -176,6 +176,14 @@ class JointLimits(torch.nn.Module):
     def extra_repr(self) -> str:
         return f"backend={self.backend!r}, joints={self.num_joints}"
 
+    def subset(self, joints: torch.Tensor) -> JointLimits:
+        """The limits of the joints ``joints`` (L,) only, in that order: their methods then
+        take (..., L, 3, 3) rotations and (..., L, 3) angles."""
+        idx = joints.to(self.distal.device).long()
+        return JointLimits(self.backend, [self.joint_names[int(j)] for j in idx],
+                           self.distal[idx], self.proximal[idx], self.signs[idx],
+                           self.lower[idx], self.upper[idx])
+
     def _check(self, name: str, tensor: torch.Tensor, tail: tuple[int, ...],
                batched: bool = True) -> None:
         if not isinstance(tensor, torch.Tensor):

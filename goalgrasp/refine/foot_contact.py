@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import torch
 
 from goalgrasp.body.base import BodyModel
-from goalgrasp.body.limits import joint_limits, swing_twist_angles, swing_twist_matrix
+from goalgrasp.body.limits import joint_limits
 from goalgrasp.data.mnet_set import repeat_rest
 
 __all__ = ["FootPlantConfig", "foot_contacts_of", "leg_joint_ids", "plant_feet"]
@@ -173,11 +173,9 @@ def plant_feet(
     if frames < 3:
         return rotations, translation
     dtype = rot_in.dtype
-    limits = joint_limits(body)
     legs = leg_joint_ids(body).to(rot_in.device)
-    distal, proximal = limits.distal[legs].to(dtype), limits.proximal[legs].to(dtype)
-    signs = limits.signs[legs].to(dtype)
-    lower, upper = limits.lower[legs].to(dtype), limits.upper[legs].to(dtype)
+    leg_limits = joint_limits(body).subset(legs).to(dtype)
+    lower, upper = leg_limits.lower, leg_limits.upper
     regions = body.regions
     soles = [regions.left_sole[::3], regions.right_sole[::3]]
     ids = torch.cat(soles).unique()
@@ -187,7 +185,7 @@ def plant_feet(
     with torch.no_grad():
         v0 = body.pose(repeat_rest(rest, frames), flat_r, flat_t).vertices
         v0 = v0.reshape(batch, frames, -1, 3)
-        angles0 = _leg_angles(rot_in[:, :, legs], proximal, distal, signs)
+        angles0 = leg_limits.angles(rot_in[:, :, legs])
     targets, weights = [], []
     for f in (0, 1):
         tw = [_pins(v0[b, :, pos[f]], int(lengths[b]), fps, cfg) for b in range(batch)]
@@ -206,7 +204,7 @@ def plant_feet(
 
     def evaluate():
         angles = angles0 + delta * free
-        leg_rot = proximal @ swing_twist_matrix(angles * signs) @ distal.transpose(-1, -2)
+        leg_rot = leg_limits.from_angles(angles)
         rot = rot_in.index_copy(2, legs, leg_rot)
         v = body.pose(repeat_rest(rest, frames), rot.flatten(0, 1), flat_t).vertices
         v = v.reshape(batch, frames, -1, 3)
@@ -233,11 +231,3 @@ def plant_feet(
     keep = free[..., None] > 0                                            # (B, T, 1, 1, 1)
     out = torch.where(keep, rot.detach(), rot_in)
     return (out[0] if single else out), translation
-
-
-def _leg_angles(rotations: torch.Tensor, proximal: torch.Tensor, distal: torch.Tensor,
-                signs: torch.Tensor) -> torch.Tensor:
-    """(..., L, 3) anatomical angles of the leg joints' local rotations (..., L, 3, 3)
-    (:meth:`goalgrasp.body.limits.JointLimits.angles` for a subset of joints)."""
-    anat = proximal.transpose(-1, -2) @ rotations @ distal
-    return swing_twist_angles(anat) * signs

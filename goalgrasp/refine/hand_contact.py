@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import torch
 
 from goalgrasp.body import BodyModel
-from goalgrasp.body.limits import joint_limits, swing_twist_angles, swing_twist_matrix
+from goalgrasp.body.limits import joint_limits
 from goalgrasp.objects import ObjectSurface
 from goalgrasp.objects.sdf_grid import SDFGrid
 from goalgrasp.refine.gnet_refine import hand_joint_ids, object_offsets
@@ -91,11 +91,9 @@ def settle_fingers(
 
     limits = joint_limits(body)
     joints = hand_joint_ids(body).to(device)
-    distal, proximal = limits.distal[joints].to(dtype), limits.proximal[joints].to(dtype)
-    signs = limits.signs[joints].to(dtype)
-    lower, upper = limits.lower[joints].to(dtype), limits.upper[joints].to(dtype)
-    anat = proximal.transpose(-1, -2) @ rotations[:, joints] @ distal
-    angles0 = swing_twist_angles(anat) * signs
+    hand_limits = limits.subset(joints).to(dtype)
+    lower, upper = hand_limits.lower, hand_limits.upper
+    angles0 = hand_limits.angles(rotations[:, joints])
     prior = torch.full((len(joints), 1), cfg.prior, dtype=dtype, device=device)
     parents = body.parents_tensor.to(device)[joints]
     prior[~torch.isin(parents, joints)] = cfg.wrist_prior            # the hand's root: the wrist
@@ -106,8 +104,7 @@ def settle_fingers(
 
     def pose(d):
         angles = angles0 + d
-        rot = rotations.index_copy(
-            1, joints, proximal @ swing_twist_matrix(angles * signs) @ distal.transpose(-1, -2))
+        rot = rotations.index_copy(1, joints, hand_limits.from_angles(angles))
         return rot, angles
 
     for _ in range(cfg.iterations):
