@@ -449,10 +449,10 @@ def test_viewer_is_self_contained_and_holds_the_motion(tmp_path, motion, compres
     # three.js is inlined as built; its one URL is the XHTML namespace name, never fetched.
     found = _THREE_SCRIPT.search(html)
     assets = resources.files("goalgrasp.export") / "assets"
-    assert found and found.group(1) == (assets / "three.bundle.min.js").read_text()
+    assert found and found.group(1) == (assets / "vendor" / "three.bundle.min.js").read_text()
     assert set(re.findall(r"https?://[^\s\"'`)]+", found.group(1))) <= {
         "http://www.w3.org/1999/xhtml"}
-    assert "Three.js Authors" in found.group(1) and (assets / "THREE_LICENSE").is_file()
+    assert "Three.js Authors" in found.group(1) and (assets / "vendor" / "THREE_LICENSE").is_file()
     page = html[:found.start(1)] + html[found.end(1):]
     assert not re.search(r"https?://|<link|\bsrc\s*=|@import|\bimport\s*\(", page)
     data = _embedded(html)

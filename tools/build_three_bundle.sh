@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Rebuild goalgrasp/export/assets/three.bundle.min.js (the three.js the HTML viewer inlines) from
+# Rebuild goalgrasp/export/assets/vendor/three.bundle.min.js (the three.js the HTML viewer inlines) from
 # the npm registry, with pinned versions, and copy three's MIT licence beside it.
 #
 #   tools/build_three_bundle.sh            # needs node >= 18 and npm; network at build time only
@@ -13,7 +13,7 @@ THREE_VERSION=0.187.0
 ESBUILD_VERSION=0.28.2
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
-assets="$here/../goalgrasp/export/assets"
+assets="$here/../goalgrasp/export/assets/vendor"
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 

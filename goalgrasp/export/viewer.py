@@ -1,9 +1,9 @@
 """A self-contained HTML viewer of a motion: one file, three.js inlined, no network.
 
 The page is drawn with three.js (r187 from the npm registry, MIT; its licence is
-``assets/THREE_LICENSE``), built by ``tools/build_three_bundle.sh`` into one minified bundle,
-``assets/three.bundle.min.js``, which :func:`viewer_html` inlines with the page script
-(``assets/viewer.js``): the file makes no request but itself, and opens from disk offline.
+``assets/vendor/THREE_LICENSE``), built by ``tools/build_three_bundle.sh`` into one minified
+bundle, ``assets/vendor/three.bundle.min.js``, which :func:`viewer_html` inlines with the page
+script (``assets/viewer.js``): the file makes no request but itself, and opens from disk offline.
 
 Open the file in a browser (Chrome, Edge, Firefox, Safari of 2023 or later: it needs WebGL 2
 and, for the compressed data, ``DecompressionStream``). Controls: drag to orbit, shift-drag or
@@ -116,7 +116,7 @@ def _assets() -> tuple[str, str]:
     """(three.js bundle, page script), read from the package's ``assets`` folder."""
     folder = resources.files("goalgrasp.export") / "assets"
     texts = []
-    for name in ("three.bundle.min.js", "viewer.js"):
+    for name in ("vendor/three.bundle.min.js", "viewer.js"):
         try:
             text = (folder / name).read_text(encoding="utf-8")
         except FileNotFoundError:
