@@ -35,11 +35,11 @@ def scripted_motion(body, frames: int) -> Motion:
     s = torch.linspace(0.0, 1.0, frames)
     ax = torch.zeros(frames, 3)
     ax[:, 0] = -1.3 * s
-    shoulder = body.joint_index(body.arm_chains["right"][0])
+    shoulder = body.roles.index("shoulder", "right")
     rot[:, shoulder] = roma.rotvec_to_rotmat(ax) @ rot[:, shoulder]
     ax = torch.zeros(frames, 3)
     ax[:, 0] = 0.4 * torch.sin(2 * math.pi * s)
-    hip = body.joint_index("upperleg01.L")
+    hip = body.roles.index("hip", "left")
     rot[:, hip] = roma.rotvec_to_rotmat(ax) @ rot[:, hip]
     trans[:, 0] += 0.3 * s
     placed = place_object(builtin_object("mug"), [0.75, -0.2, 0.8], 0.4)

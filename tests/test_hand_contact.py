@@ -7,7 +7,6 @@ import trimesh
 
 from goalgrasp.body import standing_pose
 from goalgrasp.objects import ObjectSurface
-from goalgrasp.refine.gnet_refine import hand_joint_ids
 from goalgrasp.refine.hand_contact import FingerSettleConfig, settle_fingers
 
 pytestmark = pytest.mark.usefixtures("one_thread")
@@ -38,7 +37,7 @@ def test_a_sunk_hand_comes_out_and_keeps_touching(anny_body):
     assert before > 0.003 and after < 0.5 * before          # out of the object
     assert gap < 0.005                                      # ... and still touching it
     others = torch.ones(body.num_joints, dtype=torch.bool)
-    others[hand_joint_ids(body)] = False
+    others[body.roles.ids("hand", "right")] = False
     assert torch.equal(settled[:, others], rot[:, others])  # only the hand moved
 
 

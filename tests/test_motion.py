@@ -25,10 +25,10 @@ def scripted_motion(body, frames: int = 60, object_name: str = "mug") -> Motion:
     rot, trans = rot.repeat(frames, 1, 1, 1), trans.repeat(frames, 1)
     s = torch.linspace(0.0, 1.0, frames, dtype=rot.dtype)
     ax = torch.zeros(frames, 3, dtype=rot.dtype)
-    shoulder = body.joint_index(body.arm_chains["right"][0])
+    shoulder = body.roles.index("shoulder", "right")
     ax[:, 0] = -1.3 * s  # about +x: the hanging arm turns toward -y, the rest frame's forward
     rot[:, shoulder] = roma.rotvec_to_rotmat(ax) @ rot[:, shoulder]
-    hip = body.joint_index("upperleg01.L" if body.name == "anny" else "left_hip")
+    hip = body.roles.index("hip", "left")
     ax = torch.zeros(frames, 3, dtype=rot.dtype)
     ax[:, 0] = 0.4 * torch.sin(2 * math.pi * s)
     rot[:, hip] = roma.rotvec_to_rotmat(ax) @ rot[:, hip]

@@ -55,7 +55,7 @@ def test_deterministic_and_cached(anny_body, tmp_path, monkeypatch):
     monkeypatch.setenv("GOALGRASP_CACHE_DIR", str(tmp_path))
     args = (_rest_vertices(anny_body), anny_body.faces.numpy(),
             anny_body.skin_weights.double().numpy(), anny_body.skin_indices.numpy(),
-            anny_body.joint_names, anny_body.part_joints)
+            anny_body.joint_names, anny_body.roles.region_parts())
     first = regions_mod.load_or_compute_regions("anny-test", *args)
     files = list((tmp_path / "regions").glob("anny-test-*.json"))
     assert len(files) == 1
@@ -74,7 +74,7 @@ def test_round_trip_through_dict(anny_body):
 
 
 def test_missing_part_is_named(anny_body):
-    parts = dict(anny_body.part_joints)
+    parts = anny_body.roles.region_parts()
     del parts["head"]
     with pytest.raises(ValueError, match=r"lacks the parts \['head'\]"):
         compute_regions(_rest_vertices(anny_body), anny_body.faces.numpy(),

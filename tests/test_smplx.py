@@ -12,13 +12,13 @@ import roma
 import torch
 
 from goalgrasp.body.regions import compute_regions
-from goalgrasp.body.smplx import (
-    SMPLX_PART_JOINTS,
-    SMPLXBody,
-    pose_to_smplx_params,
-    smplx_params_to_pose,
+from goalgrasp.body.smplx import SMPLXBody, pose_to_smplx_params, smplx_params_to_pose
+from goalgrasp.body.smplx_file import (
+    SMPLX_JOINT_NAMES,
+    SMPLX_PARENTS,
+    SMPLX_ROLES,
+    find_smplx_model,
 )
-from goalgrasp.body.smplx_file import SMPLX_JOINT_NAMES, SMPLX_PARENTS, find_smplx_model
 from goalgrasp.body.smplx_synthetic import write_synthetic_smplx
 from tests.conftest import assert_close as shared_assert_close
 
@@ -439,7 +439,7 @@ def test_regions_sizes_and_determinism(body, arrays):
     assert rest[r.right_hand.numpy(), 0].max() < -0.6  # the right hand is at -x
     again = compute_regions(rest, arrays["f"].astype(np.int64),
                             body.skin_weights.numpy(), body.skin_indices.numpy(),
-                            body.joint_names, SMPLX_PART_JOINTS)
+                            body.joint_names, SMPLX_ROLES.region_parts())
     assert again.same_as(r)
 
 

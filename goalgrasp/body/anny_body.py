@@ -29,9 +29,11 @@ import torch
 
 from goalgrasp._checks import check_shape
 from goalgrasp.body.base import BodyModel, RestState
-from goalgrasp.body.regions import VertexRegions, load_or_compute_regions
+from goalgrasp.body.regions import FINGERS, VertexRegions, load_or_compute_regions
+from goalgrasp.body.roles import JointRoles
 
-__all__ = ["AnnyBody", "PHENOTYPES", "ANNY_RIG", "anny_cache_dir", "load_anny_model"]
+__all__ = ["AnnyBody", "PHENOTYPES", "ANNY_RIG", "ANNY_TOE_BONES", "anny_cache_dir", "anny_roles",
+           "load_anny_model"]
 
 logger = logging.getLogger(__name__)
 
@@ -40,29 +42,42 @@ PHENOTYPES = ("gender", "age", "muscle", "weight", "height", "proportions")
 #: An average adult (about 1.72 m): gender between male and female, "young" adult age.
 DEFAULT_PHENOTYPE = (0.5, 0.72, 0.5, 0.5, 0.5, 0.5)
 
-_R = ".R"
-ANNY_PART_JOINTS: dict[str, list[str]] = {
-    "right_hand": ["wrist.R"] + [f"metacarpal{i}.R" for i in range(1, 5)]
-    + [f"finger{f}-{s}.R" for f in range(1, 6) for s in range(1, 4)],
-    "left_hand": ["wrist.L"] + [f"metacarpal{i}.L" for i in range(1, 5)]
-    + [f"finger{f}-{s}.L" for f in range(1, 6) for s in range(1, 4)],
-    "right_foot": ["foot.R"],
-    "left_foot": ["foot.L"],
-    "head": ["head", "eye.L", "eye.R"],
-    "right_forearm": ["lowerarm01.R", "lowerarm02.R"],
-    "left_forearm": ["lowerarm01.L", "lowerarm02.L"],
-    "right_thumb": [f"finger1-{s}.R" for s in range(1, 4)],
-    "right_index": [f"finger2-{s}.R" for s in range(1, 4)],
-    "right_middle": [f"finger3-{s}.R" for s in range(1, 4)],
-    "right_ring": [f"finger4-{s}.R" for s in range(1, 4)],
-    "right_pinky": [f"finger5-{s}.R" for s in range(1, 4)],
-}
+#: The toe bones of anny's full rig (``rig="anny"``), per side; ``anny-notoes`` has none.
+ANNY_TOE_BONES = ("toe1-1", "toe1-2", *(f"toe{t}-{s}" for t in range(2, 6) for s in (1, 2, 3)))
 
-#: (upper arm, forearm, hand) joints per side, used for the relaxed standing pose.
-ANNY_ARM_CHAINS = {
-    "right": ("upperarm01.R", "lowerarm01.R", "wrist.R"),
-    "left": ("upperarm01.L", "lowerarm01.L", "wrist.L"),
-}
+
+def anny_roles(joint_names: list[str]) -> JointRoles:
+    """The :class:`~goalgrasp.body.roles.JointRoles` of an anny rig (``anny-notoes`` or the
+    full ``anny`` with its toe bones): ``.L`` / ``.R`` bones are the left / right ones;
+    ``finger1`` is the thumb, ``finger2`` to ``finger5`` index to pinky, ``metacarpal1`` to
+    ``metacarpal4`` the palm (index to pinky); ``upperleg02``, ``lowerleg02``, ``upperarm02``
+    and ``lowerarm02`` are twist bones, ``shoulder01`` the scapula."""
+    present = set(joint_names)
+
+    def side(s: str) -> dict[str, tuple[str, ...]]:
+        toes = tuple(f"{t}.{s}" for t in ANNY_TOE_BONES if f"{t}.{s}" in present)
+        return {
+            "pelvis_half": (f"pelvis.{s}",),
+            "leg": (f"upperleg01.{s}", f"upperleg02.{s}", f"lowerleg01.{s}",
+                    f"lowerleg02.{s}", f"foot.{s}", *toes),
+            "hip": (f"upperleg01.{s}",), "knee": (f"lowerleg01.{s}",), "ankle": (f"foot.{s}",),
+            "toes": toes,
+            "arm": (f"clavicle.{s}", f"shoulder01.{s}", f"upperarm01.{s}", f"upperarm02.{s}",
+                    f"lowerarm01.{s}", f"lowerarm02.{s}", f"wrist.{s}"),
+            "clavicle": (f"clavicle.{s}",), "shoulder": (f"upperarm01.{s}",),
+            "elbow": (f"lowerarm01.{s}",), "forearm": (f"lowerarm01.{s}", f"lowerarm02.{s}"),
+            "wrist": (f"wrist.{s}",),
+            "palm": tuple(f"metacarpal{i}.{s}" for i in range(1, 5)),
+            **{finger: tuple(f"finger{k}-{i}.{s}" for i in (1, 2, 3))
+               for k, finger in enumerate(FINGERS, start=1)},
+            "eye": (f"eye.{s}",),
+        }
+
+    centre = {"root": ("root",),
+              "spine": ("spine05", "spine04", "spine03", "spine02", "spine01"),
+              "neck": ("neck01", "neck02", "neck03"), "head": ("head",), "jaw": ()}
+    return JointRoles("anny", tuple(joint_names), side("L"), side("R"), centre)
+
 
 _load_lock = threading.Lock()
 _loaded: dict[str, object] = {}
@@ -108,11 +123,12 @@ class AnnyBody(BodyModel):
     Args:
         dtype: float32 (default) or float64.
         rig: anny rig name; the project's networks are built for :data:`ANNY_RIG`.
+
+    Attributes:
+        roles: the rig's joint roles (:func:`anny_roles`).
     """
 
     name = "anny"
-    part_joints = ANNY_PART_JOINTS
-    arm_chains = ANNY_ARM_CHAINS
 
     def __init__(self, dtype: torch.dtype = torch.float32, rig: str = ANNY_RIG) -> None:
         super().__init__()
@@ -121,6 +137,7 @@ class AnnyBody(BodyModel):
         self.joint_names = list(model.bone_labels)
         self.parents = [int(p) for p in model.bone_parents]
         self.parents[0] = -1
+        self.roles = anny_roles(self.joint_names)
         self._init_kinematics()
         # anny's phenotype -> blend-shape coefficient mapping; kept out of the module tree
         # so that .to() never converts the shared float64 model.
@@ -211,7 +228,7 @@ class AnnyBody(BodyModel):
             self.skin_weights.double().cpu().numpy(),
             self.skin_indices.cpu().numpy(),
             self.joint_names,
-            self.part_joints,
+            self.roles.region_parts(),
         )
 
     def heights(self, shape: torch.Tensor) -> torch.Tensor:

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import torch
 
 from goalgrasp._checks import check_shape
+from goalgrasp.body.roles import JointRoles
 from goalgrasp.body.skinning import (
     forward_kinematics,
     kinematic_levels,
@@ -73,14 +74,16 @@ class RestState:
 class BodyModel(torch.nn.Module):
     """Base class of the body backends: buffers only, no optimisable state.
 
-    Subclasses set ``name``, ``joint_names``, ``parents`` (list, root -1 at index 0), the
-    buffers ``faces`` (F, 3), ``skin_weights`` / ``skin_indices`` (V, K), and implement
-    :meth:`rest` and :meth:`default_shape`; they may override :meth:`pose_correctives`.
+    Subclasses set ``name``, ``joint_names``, ``parents`` (list, root -1 at index 0),
+    ``roles`` (a :class:`~goalgrasp.body.roles.JointRoles` of those joints), the buffers
+    ``faces`` (F, 3), ``skin_weights`` / ``skin_indices`` (V, K), and implement :meth:`rest`
+    and :meth:`default_shape`; they may override :meth:`pose_correctives`.
     """
 
     name: str
     joint_names: list[str]
     parents: list[int]
+    roles: JointRoles
     faces: torch.Tensor
     skin_weights: torch.Tensor
     skin_indices: torch.Tensor

@@ -69,13 +69,7 @@ import roma
 import torch
 
 from goalgrasp.body.base import BodyModel
-from goalgrasp.body.limits_tables import (
-    ANNY_HANDS,
-    ANNY_TABLE,
-    FAMILIES,
-    SMPLX_HANDS,
-    SMPLX_TABLE,
-)
+from goalgrasp.body.limits_tables import ANNY_TABLE, FAMILIES, SMPLX_TABLE
 
 __all__ = [
     "ANGLE_NAMES",
@@ -88,7 +82,7 @@ __all__ = [
 #: Names of the three angles, in order.
 ANGLE_NAMES = ("flexion", "abduction", "twist")
 
-_TABLES = {"anny": (ANNY_TABLE, ANNY_HANDS), "smplx": (SMPLX_TABLE, SMPLX_HANDS)}
+_TABLES = {"anny": ANNY_TABLE, "smplx": SMPLX_TABLE}
 
 # --- swing-twist ---------------------------------------------------------------------------
 def swing_twist_angles(rotations: torch.Tensor) -> torch.Tensor:
@@ -306,12 +300,11 @@ def _between(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return roma.rotvec_to_rotmat(axis / sin * torch.atan2(sin, a @ b))
 
 
-def _side(name: str) -> str | None:
-    if name.endswith(".L") or name.startswith("left_"):
-        return "left"
-    if name.endswith(".R") or name.startswith("right_"):
-        return "right"
-    return None
+def _hand_landmarks(body: BodyModel) -> dict[str, tuple[int, int, int]]:
+    """Per side, the (wrist, index knuckle, little knuckle) joint indices (body.roles)."""
+    roles = body.roles
+    return {side: (roles.index("wrist", side), int(roles.ids("index", side)[0]),
+                   int(roles.ids("pinky", side)[0])) for side in ("left", "right")}
 
 
 def _reference(body: BodyModel) -> torch.Tensor:
@@ -351,12 +344,11 @@ def _bone_directions(body: BodyModel, table: dict, p: torch.Tensor) -> torch.Ten
     return out
 
 
-def _hand_axes(hands: dict, body: BodyModel, pos: torch.Tensor) -> dict[str, dict]:
+def _hand_axes(hands: dict, pos: torch.Tensor) -> dict[str, dict]:
     """Palm normal, radial and ulnar directions of each hand (world axes, neutral pose)."""
     axes = {}
-    for wrist, index, little in hands.values():
-        side = _side(wrist)
-        w, i, lt = (pos[body.joint_index(n)] for n in (wrist, index, little))
+    for side, (wrist, index, little) in hands.items():
+        w, i, lt = pos[wrist], pos[index], pos[little]
         h = _unit((i + lt) / 2 - w)
         l = i - lt
         n = torch.linalg.cross(l, h) if side == "right" else torch.linalg.cross(h, l)
@@ -382,8 +374,7 @@ def _neutral(body: BodyModel, table: dict, hands: dict, p: torch.Tensor, d_ref: 
         elif rule == "straighten":
             neutral[j] = _between(d_ref[j], p[j] - p[par])
         elif rule == "beside_index":
-            wrist, index = next(h[:2] for h in hands.values() if _side(h[0]) == _side(name))
-            wrist, index = body.joint_index(wrist), body.joint_index(index)
+            wrist, index, _ = hands[body.roles.side_of(j)]
             neutral[j] = _between(d_ref[j], p[index] - p[wrist])
         glob[j] = g_par @ neutral[j]
         if par >= 0:
@@ -417,12 +408,13 @@ def _frame(body: BodyModel, j: int, family: str, dirs: dict, d: torch.Tensor,
     return frame, math.copysign(1.0, s_abd), math.copysign(1.0, s_tw)
 
 
-def _build(body: BodyModel, table: dict, hands: dict) -> JointLimits:
+def _build(body: BodyModel, table: dict) -> JointLimits:
     names, parents = body.joint_names, body.parents
     p = _reference(body)
     d_ref = _bone_directions(body, table, p)
+    hands = _hand_landmarks(body)
     neutral, glob, pos = _neutral(body, table, hands, p, d_ref)
-    hand = _hand_axes(hands, body, pos)
+    hand = _hand_axes(hands, pos)
     num = len(names)
     eye = torch.eye(3, dtype=torch.float64)
     distal, proximal = eye.repeat(num, 1, 1), eye.repeat(num, 1, 1)
@@ -442,19 +434,19 @@ def _build(body: BodyModel, table: dict, hands: dict) -> JointLimits:
             off = d_ref[j] - (d_ref[j] @ upper_dir) * upper_dir
             if float(torch.atan2(off.norm(), d_ref[j] @ upper_dir)) > math.radians(10.0):
                 bend = g_par @ _unit(off)
-        frame, signs[j, 1], signs[j, 2] = _frame(body, j, family, _directions(name, hand),
-                                                 glob[j] @ d_ref[j], bend)
+        frame, signs[j, 1], signs[j, 2] = _frame(
+            body, j, family, _directions(body.roles.side_of(j), hand), glob[j] @ d_ref[j], bend)
         proximal[j] = g_par.T @ frame
         distal[j] = neutral[j].T @ proximal[j]
     limits = JointLimits(body.name, names, distal, proximal, signs, lower, upper)
     return limits.to(device=body.device, dtype=body.dtype)
 
 
-def _directions(name: str, hand: dict) -> dict[str, torch.Tensor]:
-    """World reference directions for joint ``name`` (its side's lateral, its hand's axes)."""
+def _directions(side: str | None, hand: dict) -> dict[str, torch.Tensor]:
+    """World reference directions for a joint on ``side`` (None: the centre line): its side's
+    lateral, its hand's axes."""
     t = torch.tensor
     f64 = torch.float64
-    side = _side(name)
     lateral = t([-1.0 if side == "right" else 1.0, 0.0, 0.0], dtype=f64)
     dirs = {"anterior": t([0.0, -1.0, 0.0], dtype=f64), "posterior": t([0.0, 1.0, 0.0], dtype=f64),
             "up": t([0.0, 0.0, 1.0], dtype=f64), "down": t([0.0, 0.0, -1.0], dtype=f64),
@@ -480,7 +472,7 @@ def joint_limits(body: BodyModel) -> JointLimits:
     name = getattr(body, "name", None)
     if name not in _TABLES:
         raise ValueError(f"No joint limits for body model {name!r}; available: {list(_TABLES)}")
-    table, hands = _TABLES[name]
+    table = _TABLES[name]
     missing = [n for n in body.joint_names if n not in table]
     if missing or len(body.joint_names) != len(table):
         raise ValueError(f"Joint limits for {name!r} cover its {len(table)} table joints; the "
@@ -489,5 +481,5 @@ def joint_limits(body: BodyModel) -> JointLimits:
     cache = body.__dict__.setdefault("_joint_limits_cache", {})
     key = (body.dtype, body.device)
     if key not in cache:
-        cache[key] = _build(body, table, hands)
+        cache[key] = _build(body, table)
     return copy.deepcopy(cache[key])

@@ -39,7 +39,7 @@ bones the range is divided between them, as each row says):
 
 from __future__ import annotations
 
-__all__ = ["ANNY_TABLE", "SMPLX_TABLE", "ANNY_HANDS", "SMPLX_HANDS", "FAMILIES", "mirror_table"]
+__all__ = ["ANNY_TABLE", "SMPLX_TABLE", "FAMILIES", "mirror_table"]
 
 Row = tuple[str, str, tuple[float, float], tuple[float, float], tuple[float, float]]
 
@@ -195,10 +195,6 @@ for _f, _fam in ((2, "finger"), (3, "finger"), (4, "finger_ulnar"), (5, "finger_
     for _s, _rng in ((1, MCP), (2, PIP), (3, DIP)):  # AAOS, Hume, N&W (see MCP/PIP/DIP)
         ANNY_TABLE_HALF[f"finger{_f}-{_s}.L"] = (_fam, "bone", *_rng)
 
-#: Hand landmarks per side: (wrist, index knuckle, little knuckle) joints.
-ANNY_HANDS = {side: (f"wrist.{side}", f"finger2-1.{side}", f"finger5-1.{side}")
-              for side in ("L", "R")}
-
 # --- SMPL-X (55 joints): centre line and left side; right_ rows mirror left_ ----------------
 SMPLX_TABLE_HALF: dict[str, Row] = {
     "pelvis": ("root", "child", FREE, FREE, FREE),  # world orientation: not limited
@@ -229,10 +225,6 @@ for _f, _fam in (("index", "finger"), ("middle", "finger"), ("ring", "finger_uln
                  ("pinky", "finger_ulnar")):
     for _s, _rng in ((1, MCP), (2, PIP), (3, DIP)):  # AAOS, Hume, N&W
         SMPLX_TABLE_HALF[f"left_{_f}{_s}"] = (_fam, "child" if _s < 3 else "parent", *_rng)
-
-#: Hand landmarks per side: (wrist, index knuckle, little knuckle) joints.
-SMPLX_HANDS = {side: (f"{side}_wrist", f"{side}_index1", f"{side}_pinky1")
-               for side in ("left", "right")}
 
 
 def mirror_table(half: dict[str, Row], left: str, right: str) -> dict[str, Row]:

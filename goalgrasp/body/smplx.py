@@ -29,12 +29,16 @@ import torch
 
 from goalgrasp._checks import check_shape
 from goalgrasp.body.base import BodyModel, RestState
-from goalgrasp.body.regions import FINGERS, VertexRegions, load_or_compute_regions
-from goalgrasp.body.smplx_file import SMPLX_JOINT_NAMES, find_smplx_model, load_smplx_file
+from goalgrasp.body.regions import VertexRegions, load_or_compute_regions
+from goalgrasp.body.smplx_file import (
+    SMPLX_JOINT_NAMES,
+    SMPLX_ROLES,
+    find_smplx_model,
+    load_smplx_file,
+)
 
 __all__ = [
     "SMPLXBody",
-    "SMPLX_PART_JOINTS",
     "SMPLX_TO_CANONICAL",
     "smplx_params_to_pose",
     "pose_to_smplx_params",
@@ -43,23 +47,6 @@ __all__ = [
 #: ``C``: rotation from SMPL-X's frame (y-up, facing +z) to goalgrasp's (z-up, facing -y).
 SMPLX_TO_CANONICAL = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 
-
-def _hand(side: str) -> list[str]:
-    return [f"{side}_wrist"] + [f"{side}_{f}{i}" for f in FINGERS for i in (1, 2, 3)]
-
-
-#: SMPL-X joints per vertex region part (:func:`goalgrasp.body.regions.compute_regions`);
-#: the neck and all other joints are "body".
-SMPLX_PART_JOINTS: dict[str, list[str]] = {
-    "right_hand": _hand("right"),
-    "left_hand": _hand("left"),
-    "right_foot": ["right_ankle", "right_foot"],
-    "left_foot": ["left_ankle", "left_foot"],
-    "head": ["head", "jaw", "left_eye_smplhf", "right_eye_smplhf"],
-    "right_forearm": ["right_elbow"],
-    "left_forearm": ["left_elbow"],
-    **{f"right_{f}": [f"right_{f}{i}" for i in (1, 2, 3)] for f in FINGERS},
-}
 
 # C is a signed permutation: row b of C picks entry _PERM[b] of a vector with sign _SIGN[b].
 _PERM = np.argmax(np.abs(SMPLX_TO_CANONICAL), axis=1)
@@ -116,12 +103,8 @@ class SMPLXBody(BodyModel):
     """
 
     name = "smplx"
-    part_joints = SMPLX_PART_JOINTS
-    #: (upper arm, forearm, hand) joints per side, used for the relaxed standing pose.
-    arm_chains = {
-        "right": ("right_shoulder", "right_elbow", "right_wrist"),
-        "left": ("left_shoulder", "left_elbow", "left_wrist"),
-    }
+    #: The joint roles (:data:`~goalgrasp.body.smplx_file.SMPLX_ROLES`).
+    roles = SMPLX_ROLES
 
     def __init__(
         self,
@@ -205,7 +188,7 @@ class SMPLXBody(BodyModel):
         """Named vertex sets (:mod:`goalgrasp.body.regions`), computed once and cached on disk."""
         if self._regions is None:
             self._regions = load_or_compute_regions(
-                "smplx", *self._regions_inputs, self.joint_names, SMPLX_PART_JOINTS
+                "smplx", *self._regions_inputs, self.joint_names, self.roles.region_parts()
             )
         return self._regions
 

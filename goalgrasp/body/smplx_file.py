@@ -34,12 +34,14 @@ from pathlib import Path
 
 import numpy as np
 
-from goalgrasp.body.regions import cache_dir
+from goalgrasp.body.regions import FINGERS, cache_dir
+from goalgrasp.body.roles import JointRoles
 from goalgrasp.body.skinning import kinematic_levels
 
 __all__ = [
     "SMPLX_JOINT_NAMES",
     "SMPLX_PARENTS",
+    "SMPLX_ROLES",
     "SMPLX_GENDERS",
     "SMPLXArrays",
     "find_smplx_model",
@@ -65,6 +67,30 @@ SMPLX_PARENTS: list[int] = [
     20, 25, 26, 20, 28, 29, 20, 31, 32, 20, 34, 35, 20, 37, 38,
     21, 40, 41, 21, 43, 44, 21, 46, 47, 21, 49, 50, 21, 52, 53,
 ]
+
+
+
+def _smplx_side(side: str) -> dict[str, tuple[str, ...]]:
+    def j(name: str) -> tuple[str, ...]:
+        return (f"{side}_{name}",)
+
+    return {
+        "pelvis_half": (), "leg": (*j("hip"), *j("knee"), *j("ankle"), *j("foot")),
+        "hip": j("hip"), "knee": j("knee"), "ankle": j("ankle"), "toes": j("foot"),
+        "arm": (*j("collar"), *j("shoulder"), *j("elbow"), *j("wrist")),
+        "clavicle": j("collar"), "shoulder": j("shoulder"), "elbow": j("elbow"),
+        "forearm": j("elbow"), "wrist": j("wrist"), "palm": (),
+        **{f: tuple(f"{side}_{f}{i}" for i in (1, 2, 3)) for f in FINGERS},
+        "eye": j("eye_smplhf"),
+    }
+
+
+#: The joint roles of SMPL-X (``left_`` / ``right_`` joints; ``*_foot`` is the ball of the foot,
+#: SMPL-X's one toe joint; no pelvis halves, metacarpals nor twist bones).
+SMPLX_ROLES = JointRoles(
+    "smplx", tuple(SMPLX_JOINT_NAMES), _smplx_side("left"), _smplx_side("right"),
+    {"root": ("pelvis",), "spine": ("spine1", "spine2", "spine3"), "neck": ("neck",),
+     "head": ("head",), "jaw": ("jaw",)})
 
 SMPLX_GENDERS = ("neutral", "male", "female")
 

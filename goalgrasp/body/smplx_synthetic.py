@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from goalgrasp.body.smplx_file import SMPLX_JOINT_NAMES, SMPLX_PARENTS
+from goalgrasp.body.smplx_file import SMPLX_JOINT_NAMES, SMPLX_PARENTS, SMPLX_ROLES
 
 __all__ = ["write_synthetic_smplx", "synthetic_smplx_arrays", "SYNTHETIC_JOINTS"]
 
@@ -60,8 +60,8 @@ def _joint_table() -> np.ndarray:
     left = _left_joints()
     out = np.zeros((len(SMPLX_JOINT_NAMES), 3))
     for k, name in enumerate(SMPLX_JOINT_NAMES):
-        if name.startswith("right_"):
-            out[k] = np.array(left["left_" + name[6:]]) * (-1.0, 1.0, 1.0)
+        if SMPLX_ROLES.side_of(k) == "right":  # the left twin mirrored (+x is the left)
+            out[k] = np.array(left[SMPLX_ROLES.mirror_name(k)]) * (-1.0, 1.0, 1.0)
         else:
             out[k] = left[name]
     return out

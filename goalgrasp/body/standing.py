@@ -60,8 +60,8 @@ def _arm_pose(body: BodyModel, rotations: torch.Tensor, joints: torch.Tensor) ->
     dtype, device = rotations.dtype, rotations.device
     forward = torch.tensor(FORWARD, dtype=dtype, device=device)
     down = torch.tensor([0.0, 0.0, -1.0], dtype=dtype, device=device)
-    for side, (upper, lower, hand) in body.arm_chains.items():
-        u, lo, h = body.joint_index(upper), body.joint_index(lower), body.joint_index(hand)
+    for side in ("right", "left"):
+        u, lo, h = (body.roles.index(role, side) for role in ("shoulder", "elbow", "wrist"))
         outward = torch.tensor([-1.0 if side == "right" else 1.0, 0.0, 0.0], dtype=dtype,
                                device=device)  # +x is the body's left
         target = (down * math.cos(ARM_ABDUCTION) + outward * math.sin(ARM_ABDUCTION)

@@ -7,10 +7,9 @@ from goalgrasp.refine.gnet_refine import (
     GNetRefineConfig,
     GNetRefineResult,
     grid_offsets,
-    hand_joint_ids,
     refine_grasps,
 )
 from goalgrasp.refine.mnet_refine import MNetRefineConfig, MNetRefineResult, refine_motions
 
 __all__ = ["GNetRefineConfig", "GNetRefineResult", "MNetRefineConfig", "MNetRefineResult",
-           "grid_offsets", "hand_joint_ids", "refine_grasps", "refine_motions"]
+           "grid_offsets", "refine_grasps", "refine_motions"]

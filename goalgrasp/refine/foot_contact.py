@@ -45,11 +45,9 @@ class FootPlantConfig:
 
 
 def leg_joint_ids(body: BodyModel) -> torch.Tensor:
-    """(L,) the joints foot planting may move: hips to feet, not the pelvis."""
-    names = [n.lower() for n in body.joint_names]
-    keys = ("upperleg", "lowerleg", "foot", "hip", "knee", "ankle")
-    return torch.tensor([i for i, n in enumerate(names) if any(k in n for k in keys)
-                         and "pelvis" not in n])
+    """(L,) the joints foot planting may move, in the body's order: both legs, hips to toes,
+    not the pelvis (``body.roles``' ``"leg"``)."""
+    return torch.nonzero(body.roles.mask("leg"))[:, 0]
 
 
 def foot_contacts_of(soles: torch.Tensor, fps: float, config: FootPlantConfig | None = None

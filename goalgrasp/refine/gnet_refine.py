@@ -38,8 +38,8 @@ from goalgrasp.models.blocks import rot6d_to_rotmat, rotmat_to_6d
 from goalgrasp.objects import ObjectSurface
 from goalgrasp.objects.sdf_grid import SDFGrid
 
-__all__ = ["GNetRefineConfig", "GNetRefineResult", "grid_offsets", "hand_joint_ids",
-           "object_offsets", "refine_grasps"]
+__all__ = ["GNetRefineConfig", "GNetRefineResult", "grid_offsets", "object_offsets",
+           "refine_grasps"]
 
 
 @dataclass
@@ -88,15 +88,6 @@ class GNetRefineResult:
     translation: torch.Tensor
     before: dict[str, torch.Tensor]
     after: dict[str, torch.Tensor]
-
-
-def hand_joint_ids(body: BodyModel) -> torch.Tensor:
-    """Joint ids of the right hand (wrist, palm, fingers) from the backend's part map."""
-    parts = getattr(body, "part_joints", None)
-    if not parts or "right_hand" not in parts:
-        raise ValueError(f"body model {body.name!r} has no 'right_hand' part in part_joints; "
-                         "the refinement needs it to couple the hand pose loosely.")
-    return torch.tensor([body.joint_index(n) for n in parts["right_hand"]])
 
 
 def _as_surfaces(surfaces, batch: int) -> list[ObjectSurface | SDFGrid]:
@@ -202,7 +193,7 @@ def refine_grasps(
     with torch.no_grad():
         rest = body.rest(shape.to(dtype), ids)
     hand_w = torch.ones(body.num_joints, dtype=dtype, device=device) * cfg.pose
-    hand_w[hand_joint_ids(body).to(device)] = cfg.hand_pose
+    hand_w[body.roles.ids("hand", "right").to(device)] = cfg.hand_pose
     pred6 = rotmat_to_6d(rotations).detach()
     pred_t = translation.detach()
     target_off = hand_offsets.detach().to(dtype)

@@ -20,7 +20,7 @@ from goalgrasp.body import BodyModel
 from goalgrasp.body.limits import joint_limits
 from goalgrasp.objects import ObjectSurface
 from goalgrasp.objects.sdf_grid import SDFGrid
-from goalgrasp.refine.gnet_refine import hand_joint_ids, object_offsets
+from goalgrasp.refine.gnet_refine import object_offsets
 
 __all__ = ["FingerSettleConfig", "settle_fingers"]
 
@@ -90,7 +90,7 @@ def settle_fingers(
     sub = body.rest(shape.to(dtype), hand_ids[cols])
 
     limits = joint_limits(body)
-    joints = hand_joint_ids(body).to(device)
+    joints = body.roles.ids("hand", "right").to(device)
     hand_limits = limits.subset(joints).to(dtype)
     lower, upper = hand_limits.lower, hand_limits.upper
     angles0 = hand_limits.angles(rotations[:, joints])

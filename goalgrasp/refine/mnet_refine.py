@@ -43,7 +43,6 @@ from goalgrasp._checks import check_shape
 from goalgrasp.body import BodyModel
 from goalgrasp.data.mnet_set import repeat_rest
 from goalgrasp.models.blocks import rot6d_to_rotmat, rotmat_to_6d
-from goalgrasp.refine.gnet_refine import hand_joint_ids
 
 __all__ = ["MNetRefineConfig", "MNetRefineResult", "refine_motions", "slerp_rotations"]
 
@@ -195,7 +194,7 @@ def refine_motions(
                                 target_t.flatten(0, 1)).vertices[:, n_hand:, 2].min(1).values
     target_sole = target_sole.reshape(batch, n_max)
     weights = torch.full((joints,), cfg.pose, dtype=dtype, device=dev)
-    weights[hand_joint_ids(body).to(dev)] = cfg.hand_pose
+    weights[body.roles.ids("hand", "right").to(dev)] = cfg.hand_pose
     target6 = rotmat_to_6d(target_r)
     x6 = target6.clone().requires_grad_(True)
     xt = target_t.clone().requires_grad_(True)

@@ -16,40 +16,13 @@ flexion and palmar abduction oppose it), so closing a hand never leaves the join
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import torch
 
 from goalgrasp.body.base import BodyModel
 from goalgrasp.body.limits import joint_limits
 from goalgrasp.body.regions import FINGERS
 
-__all__ = ["HandSpec", "HAND_SPECS", "RightHand"]
-
-
-@dataclass(frozen=True)
-class HandSpec:
-    """Joint names of a backend's right hand."""
-
-    wrist: str
-    fingers: dict[str, tuple[str, str, str]]  # per finger of FINGERS, proximal -> distal
-    index_knuckle: str
-    pinky_knuckle: str
-
-
-HAND_SPECS = {
-    "anny": HandSpec(
-        wrist="wrist.R",
-        fingers={name: tuple(f"finger{k}-{s}.R" for s in (1, 2, 3))
-                 for k, name in enumerate(FINGERS, start=1)},
-        index_knuckle="finger2-1.R", pinky_knuckle="finger5-1.R",
-    ),
-    "smplx": HandSpec(
-        wrist="right_wrist",
-        fingers={name: tuple(f"right_{name}{s}" for s in (1, 2, 3)) for name in FINGERS},
-        index_knuckle="right_index1", pinky_knuckle="right_pinky1",
-    ),
-}
+__all__ = ["RightHand"]
 
 
 def _unit(v: torch.Tensor) -> torch.Tensor:
@@ -60,16 +33,13 @@ class RightHand:
     """The right hand of one body shape, for grasp search.
 
     Args:
-        body: a body model with a spec in :data:`HAND_SPECS`.
+        body: a body model (its joints from ``body.roles``).
         shape: (1, S) body shape.
     """
 
     def __init__(self, body: BodyModel, shape: torch.Tensor) -> None:
-        if body.name not in HAND_SPECS:
-            raise ValueError(f"no hand spec for body model {body.name!r}; "
-                             f"available: {list(HAND_SPECS)}")
-        spec = HAND_SPECS[body.name]
-        self.body, self.spec = body, spec
+        roles = body.roles
+        self.body = body
         self.vertex_ids = body.regions.right_hand.to(body.device)
         self.rest = body.rest(shape, vertex_ids=self.vertex_ids)
         dtype, device = body.dtype, body.device
@@ -77,9 +47,8 @@ class RightHand:
         with torch.no_grad():
             ref = body.pose(self.rest, eye, torch.zeros(1, 3, dtype=dtype, device=device))
         joints, verts = ref.joints[0], ref.vertices[0]
-        j = body.joint_index
-        wrist = joints[j(spec.wrist)]
-        k_index, k_pinky = joints[j(spec.index_knuckle)], joints[j(spec.pinky_knuckle)]
+        wrist = joints[roles.index("wrist", "right")]
+        k_index, k_pinky = (joints[int(roles.ids(f, "right")[0])] for f in ("index", "pinky"))
         d = _unit((k_index + k_pinky) / 2 - wrist)
         lat = k_index - k_pinky
         lat = _unit(lat - (lat @ d) * d)
@@ -91,7 +60,7 @@ class RightHand:
         self.segments: dict[str, list[torch.Tensor]] = {}
         finger_joint_ids = []
         for name in FINGERS:
-            ids = [j(n) for n in spec.fingers[name]]
+            ids = roles.ids(name, "right").tolist()
             finger_joint_ids += ids
             self.segments[name] = [torch.nonzero(dominant == i)[:, 0] for i in ids]
         self.finger_joint_ids = torch.tensor(finger_joint_ids, device=device)
@@ -103,7 +72,7 @@ class RightHand:
         self.tip_ids = {name: segs[2] for name, segs in self.segments.items()}
         #: (5,) knuckle-to-fingertip length of each finger, meters.
         self.finger_lengths = torch.stack([
-            (verts[self.tip_ids[n]] - joints[j(spec.fingers[n][0])]).norm(dim=-1).max()
+            (verts[self.tip_ids[n]] - joints[int(roles.ids(n, "right")[0])]).norm(dim=-1).max()
             for n in FINGERS])
 
         # Finger motion in anatomical angles (goalgrasp.body.limits): flexion added to the

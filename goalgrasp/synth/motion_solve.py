@@ -33,20 +33,8 @@ import torch
 from goalgrasp.body.base import BodyModel
 from goalgrasp.body.limits import joint_limits
 from goalgrasp.synth.walk_plan import MotionPlan
-from goalgrasp.synth.wholebody import _is_finger, _is_right
 
-__all__ = ["MotionSolveConfig", "solve_motion", "footprints", "body_yaw", "JOINT_ROLES"]
-
-#: Joint names per role and backend (left, right where there are two).
-JOINT_ROLES = {
-    "anny": {"hip": ("upperleg01.L", "upperleg01.R"), "knee": ("lowerleg01.L", "lowerleg01.R"),
-             "ankle": ("foot.L", "foot.R"), "shoulder": ("upperarm01.L", "upperarm01.R"),
-             "elbow": ("lowerarm01.L", "lowerarm01.R"), "wrist": ("wrist.L", "wrist.R")},
-    "smplx": {"hip": ("left_hip", "right_hip"), "knee": ("left_knee", "right_knee"),
-              "ankle": ("left_ankle", "right_ankle"),
-              "shoulder": ("left_shoulder", "right_shoulder"),
-              "elbow": ("left_elbow", "right_elbow"), "wrist": ("left_wrist", "right_wrist")},
-}
+__all__ = ["MotionSolveConfig", "solve_motion", "footprints", "body_yaw"]
 
 
 @dataclass
@@ -85,11 +73,11 @@ def footprints(body: BodyModel, vertices: torch.Tensor, joints: torch.Tensor,
         sole_ids: [left, right] positions of each sole's vertices in ``vertices``.
     The yaw points from the ankle joint to the sole's centre (the foot's forward direction).
     """
-    roles = JOINT_ROLES[body.name]
+    ankles = body.roles.pair("ankle")
     out = np.zeros((2, 3))
     for f in (0, 1):
         centre = vertices[sole_ids[f], :2].mean(0)
-        ankle = joints[body.joint_index(roles["ankle"][f]), :2]
+        ankle = joints[ankles[f], :2]
         d = (centre - ankle).double()
         out[f] = (float(centre[0]), float(centre[1]), math.atan2(float(d[1]), float(d[0])))
     return out
@@ -154,23 +142,20 @@ def _open_hand(body: BodyModel, relaxed: torch.Tensor) -> torch.Tensor:
     """(J, 3) angles of a hand opened to grasp: fingers nearly straight, the thumb spread
     away from the palm (palmar abduction +20 deg)."""
     opened = relaxed.clone()
-    for j, name in enumerate(body.joint_names):
-        if not _is_finger(name):
-            continue
-        thumb = "thumb" in name.lower() or name.lower().startswith("finger1-")
-        opened[j, 0] = relaxed[j, 0] * (0.3 if thumb else 0.15)
-        if thumb:
-            opened[j, 1] = relaxed[j, 1] + math.radians(20.0)
+    fingers, thumbs = body.roles.mask("palm", "fingers"), body.roles.mask("thumb")
+    opened[fingers, 0] = relaxed[fingers, 0] * 0.15
+    opened[thumbs, 0] = relaxed[thumbs, 0] * 0.3
+    opened[thumbs, 1] = relaxed[thumbs, 1] + math.radians(20.0)
     return opened
 
 
 def _joint_groups(body: BodyModel) -> dict[str, torch.Tensor]:
-    names = body.joint_names
-    legs = torch.tensor([("leg" in n.lower() or "hip" in n.lower() or "knee" in n.lower()
-                          or "ankle" in n.lower() or "foot" in n.lower() or "pelvis" in n.lower())
-                         and not _is_finger(n) for n in names])
-    fingers = torch.tensor([_is_finger(n) for n in names])
-    right_fingers = torch.tensor([_is_finger(n) and _is_right(n) for n in names])
+    """(J,) masks: ``legs`` (pelvis halves and legs), ``upper`` (the rest but the root and
+    hands' palm and fingers), ``fingers`` (palm and fingers) and ``right_fingers``."""
+    roles = body.roles
+    legs = roles.mask("pelvis_half", "leg")
+    fingers = roles.mask("palm", "fingers")
+    right_fingers = roles.mask("palm", "fingers", side="right")
     legs[0] = False
     upper = ~legs & ~fingers
     upper[0] = False
@@ -201,7 +186,7 @@ def solve_motion(
     dtype = body.dtype
     frames = plan.frames
     limits = joint_limits(body)
-    roles = JOINT_ROLES[body.name]
+    roles = body.roles
     regions = body.regions
     groups = _joint_groups(body)
     as_t = lambda a: torch.as_tensor(np.asarray(a), dtype=dtype)  # noqa: E731
@@ -224,7 +209,7 @@ def solve_motion(
     gait = _gait_angles(plan, dtype)
     for role in ("hip", "knee", "ankle", "shoulder", "elbow"):
         for f in (0, 1):
-            j = body.joint_index(roles[role][f])
+            j = roles.pair(role)[f]
             fade = 1 - as_t(plan.body_blend) if role in ("shoulder", "elbow") else 1.0
             angles0[:, j, 0] = angles0[:, j, 0] + gait[role][f] * fade
 
@@ -257,7 +242,7 @@ def solve_motion(
     stance = as_t(plan.stance)                                         # (2, T)
     foot_w = stance + cfg.swing_share * (1 - stance)
 
-    wrist = body.joint_index(roles["wrist"][1])
+    wrist = roles.index("wrist", "right")
     with torch.no_grad():
         init_rot = limits.from_angles(angles0)
         init_rot[:, 0] = root0

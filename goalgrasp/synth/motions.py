@@ -139,7 +139,7 @@ def synthesize_motion(
     with torch.no_grad():
         s_out = body.pose(rest, start_rot, start_trans)
         g_out = body.pose(rest, goal_rot, goal_trans)
-        wrist = body.joint_index("wrist.R" if body.name == "anny" else "right_wrist")
+        wrist = body.roles.index("wrist", "right")
     start_feet = footprints(body, s_out.vertices[0], s_out.joints[0], sole_pos)
     goal_feet = footprints(body, g_out.vertices[0], g_out.joints[0], sole_pos)
     travel = float((g_out.joints[0, wrist] - s_out.joints[0, wrist]).norm())

@@ -90,27 +90,17 @@ class WholeBodyResult:
 
 
 def _natural_scale(body: BodyModel) -> torch.Tensor:
-    """(J,) per-joint weight of the naturalness prior (relative to the config's weight)."""
+    """(J,) per-joint weight of the naturalness prior (relative to the config's weight): 0 for
+    the fingers (right: the grasp's; left: standing), eyes, jaw and the free root; 0.05 for the
+    right arm (it reaches), 20 for the left one (relaxed), 0.5 for the spine, neck and head, 1
+    elsewhere (legs, pelvis)."""
+    roles = body.roles
     scale = torch.ones(body.num_joints)
-    for j, name in enumerate(body.joint_names):
-        low = name.lower()
-        right = low.endswith(".r") or low.startswith("right_")
-        left = low.endswith(".l") or low.startswith("left_")
-        if _is_finger(name) or any(k in low for k in ("eye", "jaw")):
-            scale[j] = 0.0  # fingers are fixed (right: the grasp; left: standing)
-        elif right and any(k in low for k in ("arm", "shoulder", "clavicle", "elbow", "wrist",
-                                              "collar")):
-            scale[j] = 0.05
-        elif left and any(k in low for k in ("arm", "shoulder", "clavicle", "elbow", "wrist",
-                                             "collar")):
-            scale[j] = 20.0
-        elif "spine" in low:
-            scale[j] = 0.5
-        elif any(k in low for k in ("upperleg", "lowerleg", "hip", "knee", "pelvis", "foot",
-                                    "ankle")):
-            scale[j] = 1.0
-        elif any(k in low for k in ("neck", "head")):
-            scale[j] = 0.5
+    scale[roles.mask("neck", "head")] = 0.5
+    scale[roles.mask("spine")] = 0.5
+    scale[roles.mask("arm", side="left")] = 20.0
+    scale[roles.mask("arm", side="right")] = 0.05
+    scale[roles.mask("palm", "fingers", "eye", "jaw")] = 0.0
     scale[0] = 0.0  # the root is free
     return scale
 
@@ -123,7 +113,7 @@ def _initial_pose(body: BodyModel, target: WholeBodyTarget, cfg: WholeBodyConfig
     with torch.no_grad():
         joints = body(rot, trans, target.shape, vertex_ids=torch.zeros(0, dtype=torch.long)
                       ).joints
-    shoulder = joints[:, body.joint_index(body.arm_chains["right"][0])]
+    shoulder = joints[:, body.roles.index("shoulder", "right")]
     palm = target.hand_vertices.mean(1)
     # Put the right shoulder `reach` behind the palm along the approach direction.
     goal = palm[:, :2] - cfg.reach * target.approach[:, :2]
@@ -150,10 +140,9 @@ def solve_whole_body(
     limits = joint_limits(body)
     rot0, trans0 = _initial_pose(body, target, cfg)
     # Fingers: the grasp's on the right hand, the standing pose's elsewhere.
-    finger_ids = torch.tensor([j for j, n in enumerate(body.joint_names)
-                               if _is_finger(n)], device=device)
-    right_fingers = torch.tensor([j for j in finger_ids.tolist()
-                                  if _is_right(body.joint_names[j])], device=device)
+    finger_ids = torch.nonzero(body.roles.mask("palm", "fingers"))[:, 0].to(device)
+    right_fingers = torch.nonzero(body.roles.mask("palm", "fingers", side="right"))[:, 0].to(
+        device)
     base = rot0.clone()
     base[:, right_fingers] = target.hand_rotations[:, right_fingers]
     free = torch.ones(body.num_joints, dtype=torch.bool, device=device)
@@ -247,24 +236,8 @@ def solve_whole_body(
 def _posture_mask(body: BodyModel) -> torch.Tensor:
     """(J, 3) which anatomical angles the posture term keeps at standing: lateral bending
     (abduction) of the neck and head, and the left shoulder's abduction."""
+    roles = body.roles
     mask = torch.zeros(body.num_joints, 3)
-    for j, name in enumerate(body.joint_names):
-        low = name.lower()
-        if "neck" in low or low == "head":
-            mask[j, 1] = 1.0
-        if low in ("upperarm01.l", "left_shoulder"):
-            mask[j, 1] = 1.0
+    mask[roles.mask("neck", "head"), 1] = 1.0
+    mask[roles.index("shoulder", "left"), 1] = 1.0
     return mask
-
-
-def _is_right(name: str) -> bool:
-    low = name.lower()
-    return low.endswith(".r") or low.startswith("right_")
-
-
-def _is_finger(name: str) -> bool:
-    low = name.lower()
-    return any(k in low for k in ("finger", "metacarpal", "thumb", "index", "middle", "ring",
-                                  "pinky"))
-
-
