@@ -3,6 +3,7 @@
     body = create_body("anny")
     out = body(rotations, translation, shape)   # (B,J,3,3), (B,3), (B,S)
     out.vertices, out.joints                    # (B,V,3), (B,J,3), world frame, meters, z-up
+    body.roles.index("wrist", "right")          # joint roles (JointRoles): no name matching
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import torch
 from goalgrasp.body.base import FORWARD, UP, BodyModel, BodyOutput, RestState
 from goalgrasp.body.limits import JointLimits, joint_limits
 from goalgrasp.body.regions import VertexRegions
+from goalgrasp.body.roles import JointRoles
 from goalgrasp.body.standing import heading_rotation, standing_pose
 
 __all__ = [
@@ -23,6 +25,7 @@ __all__ = [
     "BodyModel",
     "BodyOutput",
     "JointLimits",
+    "JointRoles",
     "RestState",
     "VertexRegions",
     "create_body",
