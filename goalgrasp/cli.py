@@ -109,16 +109,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("train", help="train the networks (resumable; torchrun for DDP)")
     train = p.add_subparsers(dest="train_command", required=True)
-    g = train.add_parser("gnet", help="GNet on a folder of grasp sequences")
-    from goalgrasp.train.gnet import add_gnet_arguments
+    from goalgrasp.train.gnet import GNET_COMMAND
+    from goalgrasp.train.mnet import MNET_COMMAND
 
-    add_gnet_arguments(g)  # defines --quiet itself
-    g.set_defaults(verbose=False)
-    m = train.add_parser("mnet", help="MNet on a folder of motion sequences")
-    from goalgrasp.train.mnet import add_mnet_arguments
-
-    add_mnet_arguments(m)  # defines --quiet itself
-    m.set_defaults(verbose=False)
+    for command, text in ((GNET_COMMAND, "GNet on a folder of grasp sequences"),
+                          (MNET_COMMAND, "MNet on a folder of motion sequences")):
+        t = train.add_parser(command.name, help=text, description=command.description)
+        command.add_arguments(t)  # defines --quiet itself
+        t.set_defaults(verbose=False)
 
     p = sub.add_parser("data", help="convert datasets you have (GRAB) into sequence files")
     data = p.add_subparsers(dest="data_command", required=True)
@@ -422,10 +420,10 @@ def _cmd_study(args: argparse.Namespace) -> int | None:
 
 def _cmd_train(args: argparse.Namespace) -> int:
     if args.train_command == "mnet":
-        from goalgrasp.train.mnet import run_from_args
+        from goalgrasp.train.mnet import MNET_COMMAND as command
     else:
-        from goalgrasp.train.gnet import run_from_args
-    return run_from_args(args)
+        from goalgrasp.train.gnet import GNET_COMMAND as command
+    return command.run(args)
 
 
 def _cmd_data(args: argparse.Namespace) -> None:

@@ -1,7 +1,10 @@
-"""Training: checkpoints, the generic trainer, distributed launch, GNet training.
+"""Training: checkpoints, the generic trainer, distributed launch, GNet and MNet training.
 
-Conventions (DESIGN §2): meters, +z up, 30 fps. Only :mod:`goalgrasp.train.gnet` imports the
-body model; the rest is network-agnostic.
+Conventions (DESIGN §2): meters, +z up, 30 fps. :mod:`goalgrasp.train.gnet` and
+:mod:`goalgrasp.train.mnet` hold the networks' losses and commands; :mod:`~goalgrasp.train.prepare`
+what their trainings share (context, body, shards, checkpoint metadata);
+:mod:`~goalgrasp.train.command` and :mod:`~goalgrasp.train.options` the command lines, made from
+the config dataclasses; the rest is network-agnostic.
 """
 
 from goalgrasp.train.checkpoint import (

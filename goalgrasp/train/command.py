@@ -1,79 +1,128 @@
-"""What the GNet and MNet training commands share: their common options, the
-:class:`~goalgrasp.train.loop.TrainConfig` they give, and running a training from them (threads,
-torchrun/DDP set-up, one-line errors, the closing summary)."""
+"""The training commands, ``goalgrasp train gnet|mnet`` and ``python -m goalgrasp.train.gnet|mnet``
+(also what ``torchrun`` launches): one :class:`TrainCommand` per network.
+
+A command's options are made from its training config's fields (:mod:`goalgrasp.train.options`):
+every :class:`~goalgrasp.train.loop.TrainConfig` field (``--epochs``, ``--batch-size``, ...;
+the older ``--patience``, ``--max-steps`` and ``--quiet`` for ``early_stop_patience``,
+``max_steps_per_epoch`` and ``progress``), the network's own (its :attr:`TrainCommand.options`)
+and ``--device``; besides them the run's ``--data --out --features --gso-dir --threads
+--no-resume``. Running one sets the threads and the distributed context, turns usage and data
+errors into one line on stderr (exit code 2) and prints a one-line summary on the main process.
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import torch
 
-from goalgrasp.train.distributed import DistributedContext, cleanup_distributed, setup_distributed
-from goalgrasp.train.loop import TrainConfig, TrainResult
+from goalgrasp.train.distributed import cleanup_distributed, setup_distributed
+from goalgrasp.train.loop import TrainResult
+from goalgrasp.train.options import (
+    ConfigOption,
+    add_config_options,
+    config_from_args,
+    section_options,
+)
 
-__all__ = ["add_data_arguments", "add_run_arguments", "run_training", "train_config_from_args"]
+__all__ = ["TrainCommand"]
 
-
-def add_data_arguments(p: argparse.ArgumentParser, data_help: str) -> None:
-    """``--data --out --features --gso-dir`` and the optimiser's ``--epochs --batch-size
-    --lr``."""
-    t = TrainConfig()
-    p.add_argument("--data", type=Path, required=True, help=data_help)
-    p.add_argument("--out", type=Path, required=True, help="output folder (resumes if present)")
-    p.add_argument("--features", type=Path, default=None, help="feature folder (default "
-                   "OUT/features)")
-    p.add_argument("--gso-dir", type=Path, default=None, help="GSO object folder")
-    p.add_argument("--epochs", type=int, default=t.epochs)
-    p.add_argument("--batch-size", type=int, default=t.batch_size)
-    p.add_argument("--lr", type=float, default=t.lr)
+#: TrainConfig fields that keep their older flags (and help).
+_TRAIN_FLAGS = {"early_stop_patience": {"flag": "--patience"},
+                "max_steps_per_epoch": {"flag": "--max-steps"},
+                "progress": {"flag": "--quiet", "help": "no progress bars"}}
+_DEVICE = ConfigOption("device", choices=("cpu", "cuda"))
 
 
-def add_run_arguments(p: argparse.ArgumentParser) -> None:
-    """``--patience --max-steps --seed --threads --device --no-resume --quiet``."""
-    t = TrainConfig()
-    p.add_argument("--patience", type=int, default=t.early_stop_patience,
-                   help="early-stopping patience, epochs")
-    p.add_argument("--max-steps", type=int, default=None, help="cap on steps per epoch")
-    p.add_argument("--seed", type=int, default=t.seed)
-    p.add_argument("--threads", type=int, default=None, help="torch CPU threads")
-    p.add_argument("--device", choices=["cpu", "cuda"], default=None)
-    p.add_argument("--no-resume", action="store_true", help="start over, ignoring latest.pt")
-    p.add_argument("--quiet", action="store_true", help="no progress bars")
+@dataclass(frozen=True)
+class TrainCommand:
+    """One network's training command (module docstring).
 
+    Attributes:
+        name: the subcommand (``"gnet"``).
+        label: the network's name in the summary (``"GNet"``).
+        description: the command's one-line description.
+        data_help: help of ``--data``.
+        config_type: the training config dataclass; it has the fields ``train``
+            (:class:`~goalgrasp.train.loop.TrainConfig`) and ``device``.
+        options: the network's own options (fields of ``config_type``).
+        train: ``train(data_dir, out_dir, config, *, features_dir, gso_dir, resume, ctx)``.
+    """
 
-def train_config_from_args(args: argparse.Namespace) -> TrainConfig:
-    """The :class:`TrainConfig` of the common options."""
-    return TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
-                       early_stop_patience=args.patience, max_steps_per_epoch=args.max_steps,
-                       seed=args.seed, progress=not args.quiet)
+    name: str
+    label: str
+    description: str
+    data_help: str
+    config_type: type
+    options: tuple[ConfigOption, ...]
+    train: Callable[..., TrainResult]
 
+    @property
+    def train_options(self) -> tuple[ConfigOption, ...]:
+        """The options of the ``train`` section (every TrainConfig field)."""
+        return section_options(self.config_type, "train", _TRAIN_FLAGS)
 
-def run_training(args: argparse.Namespace, name: str, label: str,
-                 train: Callable[[DistributedContext], TrainResult]) -> int:
-    """Run ``train(ctx)`` as the ``goalgrasp train NAME`` command (``label``: the network's
-    name in the summary): set the threads and the distributed context, turn usage and data
-    errors into one line on stderr (exit code 2), and print a one-line summary on the main
-    process. Returns the exit code."""
-    if args.threads:
-        torch.set_num_threads(args.threads)
-    try:
-        ctx = setup_distributed(args.device)
-    except ValueError as exc:
-        sys.stderr.write(f"goalgrasp train {name}: {exc}\n")
-        return 2
-    try:
-        result = train(ctx)
-    except (ValueError, FileNotFoundError) as exc:
-        sys.stderr.write(f"goalgrasp train {name}: {exc}\n")
-        return 2
-    finally:
-        cleanup_distributed(ctx)
-    if ctx.is_main and not args.quiet:
-        last = result.history[-1] if result.history else {}
-        sys.stderr.write(f"{label}: {len(result.history)} epochs, best vertex error "
-                         f"{result.best_metric} cm (epoch {result.best_epoch}), last "
-                         f"{last.get('val_vertex_error')}; checkpoints in {result.best.parent}\n")
-    return 0
+    def add_arguments(self, parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+        """Add the command's options to ``parser``; returns it."""
+        data = parser.add_argument_group("data")
+        data.add_argument("--data", type=Path, required=True, help=self.data_help)
+        data.add_argument("--out", type=Path, required=True,
+                          help="output folder (resumes if present)")
+        data.add_argument("--features", type=Path, default=None,
+                          help="feature folder (default OUT/features)")
+        data.add_argument("--gso-dir", type=Path, default=None, help="GSO object folder")
+        add_config_options(parser.add_argument_group("training"), self.config_type,
+                           self.train_options)
+        add_config_options(parser.add_argument_group(self.label), self.config_type,
+                           self.options)
+        run = parser.add_argument_group("run")
+        run.add_argument("--threads", type=int, default=None, help="torch CPU threads")
+        add_config_options(run, self.config_type, (_DEVICE,))
+        run.add_argument("--no-resume", action="store_true",
+                         help="start over, ignoring latest.pt")
+        return parser
+
+    def build_parser(self) -> argparse.ArgumentParser:
+        """The command line of ``python -m goalgrasp.train.NAME``."""
+        return self.add_arguments(argparse.ArgumentParser(
+            prog=f"python -m goalgrasp.train.{self.name}", description=self.description))
+
+    def config_from_args(self, args: argparse.Namespace):
+        """The training config of parsed :meth:`add_arguments` options."""
+        return config_from_args(self.config_type,
+                                (*self.train_options, *self.options, _DEVICE), args)
+
+    def run(self, args: argparse.Namespace) -> int:
+        """Train from parsed :meth:`add_arguments` options; returns the exit code (2 with a
+        one-line message on stderr for a usage or data error)."""
+        config = self.config_from_args(args)
+        if args.threads:
+            torch.set_num_threads(args.threads)
+        try:
+            ctx = setup_distributed(config.device)
+        except ValueError as exc:
+            sys.stderr.write(f"goalgrasp train {self.name}: {exc}\n")
+            return 2
+        try:
+            result = self.train(args.data, args.out, config, features_dir=args.features,
+                                gso_dir=args.gso_dir, resume=not args.no_resume, ctx=ctx)
+        except (ValueError, FileNotFoundError) as exc:
+            sys.stderr.write(f"goalgrasp train {self.name}: {exc}\n")
+            return 2
+        finally:
+            cleanup_distributed(ctx)
+        if ctx.is_main and config.train.progress:
+            last = result.history[-1] if result.history else {}
+            sys.stderr.write(f"{self.label}: {len(result.history)} epochs, best vertex error "
+                             f"{result.best_metric} cm (epoch {result.best_epoch}), last "
+                             f"{last.get('val_vertex_error')}; checkpoints in "
+                             f"{result.best.parent}\n")
+        return 0
+
+    def main(self, argv: list[str] | None = None) -> int:
+        """Parse ``argv`` (default: ``sys.argv``) and :meth:`run`; returns the exit code."""
+        return self.run(self.build_parser().parse_args(argv))

@@ -1,5 +1,5 @@
 """Training GNet: losses (DESIGN §7), the task for the generic trainer, ``train_gnet`` and its
-command line.
+command (:data:`GNET_COMMAND`).
 
 Losses on a batch (approach frame, meters; weights in :class:`GNetLossConfig`): L1 on the
 body-sample vertices of the decoded pose (skinned with the true shape, only those vertices),
@@ -17,7 +17,7 @@ metric), ``hand_vertex_error`` (cm), ``translation_error`` (cm), ``head_error`` 
 ``sample_vertex_error`` (cm): the V2V of a decoded prior sample z ~ N(0, I) (seeded), a
 watch on the gap between posterior and prior.
 
-Command line (also what ``torchrun`` launches)::
+Command line (``goalgrasp train gnet``, or what ``torchrun`` launches)::
 
     python -m goalgrasp.train.gnet --data DIR --out DIR [--epochs N] [--batch-size B] ...
     torchrun --nproc_per_node 2 -m goalgrasp.train.gnet --data DIR --out DIR
@@ -25,17 +25,14 @@ Command line (also what ``torchrun`` launches)::
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import logging
-import os
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import torch
 
-from goalgrasp.body import BodyModel, create_body
+from goalgrasp.body import BodyModel
 from goalgrasp.data.gnet_set import (
     GNetFeatureConfig,
     GNetShardDataset,
@@ -44,21 +41,14 @@ from goalgrasp.data.gnet_set import (
 )
 from goalgrasp.models.blocks import rotmat_to_6d
 from goalgrasp.models.gnet import GNet, GNetConfig
-from goalgrasp.train.command import (
-    add_data_arguments,
-    add_run_arguments,
-    run_training,
-    train_config_from_args,
-)
-from goalgrasp.train.distributed import (
-    DistributedContext,
-    barrier,
-    setup_distributed,
-)
+from goalgrasp.train.command import TrainCommand
+from goalgrasp.train.distributed import DistributedContext
 from goalgrasp.train.loop import TrainConfig, Trainer, TrainResult
+from goalgrasp.train.options import ConfigOption
+from goalgrasp.train.prepare import PathLike, checkpoint_meta, prepare_run
 
-__all__ = ["GNetLossConfig", "GNetTask", "GNetTrainConfig", "add_gnet_arguments", "build_parser",
-           "config_from_args", "main", "run_from_args", "train_gnet"]
+__all__ = ["GNET_COMMAND", "GNetLossConfig", "GNetTask", "GNetTrainConfig", "main",
+           "train_gnet"]
 
 logger = logging.getLogger(__name__)
 
@@ -206,49 +196,30 @@ def _collate(items: list[dict[str, torch.Tensor]]) -> dict[str, torch.Tensor]:
     return {k: torch.stack([it[k] for it in items]) for k in items[0]}
 
 
-def train_gnet(
-    data_dir: str | os.PathLike[str],
-    out_dir: str | os.PathLike[str],
-    config: GNetTrainConfig | None = None,
-    *,
-    features_dir: str | os.PathLike[str] | None = None,
-    gso_dir: str | os.PathLike[str] | None = None,
-    resume: bool = True,
-    body: BodyModel | None = None,
-    ctx: DistributedContext | None = None,
-) -> TrainResult:
-    """Build or reuse the feature shards of ``data_dir``, then train GNet into ``out_dir``.
+def train_gnet(data_dir: PathLike, out_dir: PathLike, config: GNetTrainConfig | None = None,
+               *, features_dir: PathLike | None = None, gso_dir: PathLike | None = None,
+               resume: bool = True, body: BodyModel | None = None,
+               ctx: DistributedContext | None = None) -> TrainResult:
+    """Build or reuse the feature shards of ``data_dir`` (``build_gnet_features``), then train
+    GNet into ``out_dir``.
 
     Args:
         data_dir: folder of grasp sequence files (searched recursively), e.g.
             ``CORPUS/grasps``.
-        out_dir: output: ``checkpoints/{latest,best}.pt``, ``logs/``, ``history.json`` and,
-            unless ``features_dir`` is given, ``features/``.
         config: model, loss, training and feature settings.
-        features_dir: where the shards live (reused and brought up to date).
-        gso_dir: GSO object folder for ``gso:`` objects (see ``build_gnet_features``).
         resume: continue from ``checkpoints/latest.pt`` when it exists.
-        body: the body model (default: ``create_body(config.body_model)``).
-        ctx: distributed context (default: :func:`setup_distributed` from the environment).
+        out_dir, features_dir, gso_dir, body, ctx: see :func:`~goalgrasp.train.prepare.prepare_run`.
     Returns:
         The trainer's :class:`~goalgrasp.train.loop.TrainResult`.
     Raises:
         ValueError: no usable grasps, or no validation split (the corpus must hold both).
     """
     config = config or GNetTrainConfig()
-    ctx = ctx or setup_distributed(config.device)
-    out = Path(out_dir)
-    body = body or create_body(config.body_model)
-    if body.name != config.body_model:
-        raise ValueError(f"body is {body.name!r} but config.body_model is "
-                         f"{config.body_model!r}; make them agree.")
-    feats = Path(features_dir) if features_dir is not None else out / "features"
-    if ctx.is_main:
-        build_gnet_features(data_dir, feats, body, config.features, gso_dir=gso_dir,
-                            progress=config.train.progress)
-    barrier(ctx)
-    train_set = GNetShardDataset(feats, "train")
-    val_set = GNetShardDataset(feats, "validation")
+    run = prepare_run(config, data_dir, out_dir, build_gnet_features, features_dir=features_dir,
+                      gso_dir=gso_dir, body=body, ctx=ctx)
+    body, ctx = run.body, run.ctx
+    train_set = GNetShardDataset(run.features, "train")
+    val_set = GNetShardDataset(run.features, "validation")
     bps = train_set.bps()
     regions = body.regions
     mcfg = dataclasses.replace(
@@ -258,61 +229,28 @@ def train_gnet(
     torch.manual_seed(config.train.seed)
     model = GNet(mcfg)
     model.init_output(*_output_means(train_set))
-    meta = {"kind": "gnet", "model_config": mcfg.to_dict(), "body_model": body.name,
-            "regions": regions.to_dict(), "bps_points": bps.to_tensor(),
-            "bps_radius": float(bps.radius),
-            "extra": {"features": config.features.to_dict(),
-                      "loss": dataclasses.asdict(config.loss),
-                      "frame": "approach", "rig": getattr(body, "rig", None)}}
+    meta = checkpoint_meta("gnet", mcfg.to_dict(), body, bps, config, frame="approach")
     task = GNetTask(body, config.loss, ctx.device)
     trainer = Trainer(model=model, task=task, train_set=train_set, val_set=val_set,
-                      out_dir=out, config=config.train, checkpoint_meta=meta, ctx=ctx,
+                      out_dir=run.out, config=config.train, checkpoint_meta=meta, ctx=ctx,
                       collate=_collate)
     return trainer.fit(resume=resume)
 
 
-def add_gnet_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """Add the GNet training options to ``p`` (this module's command line and the
-    ``goalgrasp train gnet`` subcommand); returns ``p``."""
-    d = GNetConfig()
-    add_data_arguments(p, "folder of grasp .npz files")
-    p.add_argument("--width", type=int, default=d.width)
-    p.add_argument("--blocks", type=int, default=d.enc_blocks, help="blocks per encoder/decoder")
-    p.add_argument("--dropout", type=float, default=d.dropout)
-    p.add_argument("--kl", type=float, default=GNetLossConfig().kl)
-    add_run_arguments(p)
-    return p
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """The command line of ``python -m goalgrasp.train.gnet``."""
-    return add_gnet_arguments(argparse.ArgumentParser(
-        prog="python -m goalgrasp.train.gnet",
-        description="Train GNet on a folder of grasp sequences."))
-
-
-def config_from_args(args: argparse.Namespace) -> GNetTrainConfig:
-    """A :class:`GNetTrainConfig` from :func:`build_parser`'s arguments."""
-    return GNetTrainConfig(
-        model=GNetConfig(width=args.width, enc_blocks=args.blocks, dec_blocks=args.blocks,
-                         dropout=args.dropout),
-        loss=GNetLossConfig(kl=args.kl),
-        train=train_config_from_args(args),
-        device=args.device,
-    )
-
-
-def run_from_args(args: argparse.Namespace) -> int:
-    """Train from parsed :func:`add_gnet_arguments` options; returns the exit code (2 with a
-    one-line message on stderr for a usage or data error)."""
-    return run_training(args, "gnet", "GNet", lambda ctx: train_gnet(
-        args.data, args.out, config_from_args(args), features_dir=args.features,
-        gso_dir=args.gso_dir, resume=not args.no_resume, ctx=ctx))
+#: ``goalgrasp train gnet`` (:class:`~goalgrasp.train.command.TrainCommand`).
+GNET_COMMAND = TrainCommand(
+    name="gnet", label="GNet", description="Train GNet on a folder of grasp sequences.",
+    data_help="folder of grasp .npz files", config_type=GNetTrainConfig,
+    options=(ConfigOption("model.width"),
+             ConfigOption("model.enc_blocks", flag="--blocks", also=("model.dec_blocks",),
+                          help="blocks per encoder/decoder"),
+             ConfigOption("model.dropout"), ConfigOption("loss.kl")),
+    train=train_gnet)
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``python -m goalgrasp.train.gnet``; returns the exit code."""
-    return run_from_args(build_parser().parse_args(argv))
+    return GNET_COMMAND.main(argv)
 
 
 if __name__ == "__main__":

@@ -1,5 +1,5 @@
 """Training MNet: losses (DESIGN §7), the task for the generic trainer, ``train_mnet`` and its
-command line.
+command (:data:`MNET_COMMAND`).
 
 Losses on a batch of windows (current body frame, meters; weights in :class:`MNetLossConfig`),
 over the F frames the network predicts: L1 on the body-sample vertices of the predicted poses
@@ -18,7 +18,7 @@ V2V, cm; the early-stopping metric), ``hand_vertex_error`` and ``feet_vertex_err
 ``translation_error`` (root, cm), ``rotation_error`` (mean joint geodesic angle, degrees),
 ``hand_offset_error`` (cm, attention-weighted L1 like the loss) and ``loss``.
 
-Command line (also what ``torchrun`` launches)::
+Command line (``goalgrasp train mnet``, or what ``torchrun`` launches)::
 
     python -m goalgrasp.train.mnet --data DIR --out DIR [--epochs N] [--batch-size B] ...
     torchrun --nproc_per_node 2 -m goalgrasp.train.mnet --data DIR --out DIR
@@ -26,17 +26,14 @@ Command line (also what ``torchrun`` launches)::
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import os
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import roma
 import torch
 
-from goalgrasp.body import BodyModel, create_body
+from goalgrasp.body import BodyModel
 from goalgrasp.data.mnet_set import (
     MNetFeatureConfig,
     MNetWindowDataset,
@@ -47,22 +44,14 @@ from goalgrasp.data.mnet_set import (
 )
 from goalgrasp.models.blocks import rotmat_to_6d
 from goalgrasp.models.mnet import MNet, MNetConfig
-from goalgrasp.train.command import (
-    add_data_arguments,
-    add_run_arguments,
-    run_training,
-    train_config_from_args,
-)
-from goalgrasp.train.distributed import (
-    DistributedContext,
-    barrier,
-    setup_distributed,
-)
+from goalgrasp.train.command import TrainCommand
+from goalgrasp.train.distributed import DistributedContext
 from goalgrasp.train.loop import TrainConfig, Trainer, TrainResult
+from goalgrasp.train.options import ConfigOption
+from goalgrasp.train.prepare import PathLike, checkpoint_meta, prepare_run
 
-__all__ = ["MNetLossConfig", "MNetTask", "MNetTrainConfig", "add_mnet_arguments",
-           "build_parser", "build_mnet", "config_from_args", "main", "output_statistics",
-           "run_from_args", "train_mnet"]
+__all__ = ["MNET_COMMAND", "MNetLossConfig", "MNetTask", "MNetTrainConfig", "build_mnet", "main",
+           "output_statistics", "train_mnet"]
 
 
 @dataclass
@@ -245,114 +234,60 @@ def build_mnet(body: BodyModel, bps_points: int, model: MNetConfig,
     return MNet(cfg)
 
 
-def train_mnet(
-    data_dir: str | os.PathLike[str],
-    out_dir: str | os.PathLike[str],
-    config: MNetTrainConfig | None = None,
-    *,
-    features_dir: str | os.PathLike[str] | None = None,
-    gso_dir: str | os.PathLike[str] | None = None,
-    resume: bool = True,
-    body: BodyModel | None = None,
-    ctx: DistributedContext | None = None,
-) -> TrainResult:
-    """Build or reuse the window shards of ``data_dir``, then train MNet into ``out_dir``.
+def train_mnet(data_dir: PathLike, out_dir: PathLike, config: MNetTrainConfig | None = None,
+               *, features_dir: PathLike | None = None, gso_dir: PathLike | None = None,
+               resume: bool = True, body: BodyModel | None = None,
+               ctx: DistributedContext | None = None) -> TrainResult:
+    """Build or reuse the window shards of ``data_dir`` (``build_mnet_features``), then train
+    MNet into ``out_dir``.
 
     Args:
         data_dir: folder of motion sequence files (searched recursively), e.g.
             ``CORPUS/motions``.
-        out_dir: output: ``checkpoints/{latest,best}.pt``, ``logs/``, ``history.json`` and,
-            unless ``features_dir`` is given, ``features/``.
         config: model, loss, training and window settings.
-        features_dir: where the shards live (reused and brought up to date).
-        gso_dir: GSO object folder for ``gso:`` objects.
         resume: continue from ``checkpoints/latest.pt`` when it exists.
-        body: the body model (default: ``create_body(config.body_model)``).
-        ctx: distributed context (default: :func:`setup_distributed` from the environment).
+        out_dir, features_dir, gso_dir, body, ctx: see :func:`~goalgrasp.train.prepare.prepare_run`.
     Returns:
         The trainer's :class:`~goalgrasp.train.loop.TrainResult`.
     Raises:
         ValueError: no usable motion, or no validation split (the corpus must hold both).
     """
     config = config or MNetTrainConfig()
-    ctx = ctx or setup_distributed(config.device)
-    out = Path(out_dir)
-    body = body or create_body(config.body_model)
-    if body.name != config.body_model:
-        raise ValueError(f"body is {body.name!r} but config.body_model is "
-                         f"{config.body_model!r}; make them agree.")
-    feats = Path(features_dir) if features_dir is not None else out / "features"
-    if ctx.is_main:
-        build_mnet_features(data_dir, feats, body, config.features, gso_dir=gso_dir,
-                            progress=config.train.progress)
-    barrier(ctx)
-    train_set = MNetWindowDataset(feats, "train", config.features, body)
-    val_set = MNetWindowDataset(feats, "validation", config.features, body)
+    run = prepare_run(config, data_dir, out_dir, build_mnet_features, features_dir=features_dir,
+                      gso_dir=gso_dir, body=body, ctx=ctx)
+    body, ctx = run.body, run.ctx
+    train_set = MNetWindowDataset(run.features, "train", config.features, body)
+    val_set = MNetWindowDataset(run.features, "validation", config.features, body)
     bps = train_set.bps()
     torch.manual_seed(config.train.seed)
     model = build_mnet(body, bps.n_points, config.model, config.features)
     model.init_output(*output_statistics(train_set, model.config.future_frames,
                                          config.output_stat_windows, config.train.seed))
-    meta = {"kind": "mnet", "model_config": model.config.to_dict(), "body_model": body.name,
-            "regions": body.regions.to_dict(), "bps_points": bps.to_tensor(),
-            "bps_radius": float(bps.radius),
-            "extra": {"features": config.features.to_dict(),
-                      "loss": dataclasses.asdict(config.loss),
-                      "frame": "body", "rig": getattr(body, "rig", None)}}
+    meta = checkpoint_meta("mnet", model.config.to_dict(), body, bps, config, frame="body")
     task = MNetTask(body, config.loss, ctx.device)
     trainer = Trainer(model=model, task=task, train_set=train_set, val_set=val_set,
-                      out_dir=out, config=config.train, checkpoint_meta=meta, ctx=ctx,
+                      out_dir=run.out, config=config.train, checkpoint_meta=meta, ctx=ctx,
                       collate=collate_windows)
     return trainer.fit(resume=resume)
 
 
-def add_mnet_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """Add the MNet training options to ``p`` (this module's command line and the
-    ``goalgrasp train mnet`` subcommand); returns ``p``."""
-    d, f = MNetConfig(), MNetFeatureConfig()
-    add_data_arguments(p, "folder of motion .npz files")
-    p.add_argument("--width", type=int, default=d.width)
-    p.add_argument("--blocks", type=int, default=d.blocks)
-    p.add_argument("--frame-width", type=int, default=d.frame_width)
-    p.add_argument("--future-frames", type=int, default=d.future_frames, choices=[1, 5, 10],
-                   help="frames predicted per step")
-    p.add_argument("--dropout", type=float, default=d.dropout)
-    p.add_argument("--stride", type=int, default=f.stride, help="frames between windows")
-    p.add_argument("--no-goal-body", action="store_true",
-                   help="leave the goal body out of the input (the paper's inputs only)")
-    add_run_arguments(p)
-    return p
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """The command line of ``python -m goalgrasp.train.mnet``."""
-    return add_mnet_arguments(argparse.ArgumentParser(
-        prog="python -m goalgrasp.train.mnet",
-        description="Train MNet on a folder of approach-and-grasp motion sequences."))
-
-
-def config_from_args(args: argparse.Namespace) -> MNetTrainConfig:
-    """An :class:`MNetTrainConfig` from :func:`build_parser`'s arguments."""
-    return MNetTrainConfig(
-        model=MNetConfig(width=args.width, blocks=args.blocks, frame_width=args.frame_width,
-                         future_frames=args.future_frames, dropout=args.dropout),
-        train=train_config_from_args(args),
-        features=MNetFeatureConfig(stride=args.stride, goal_body=not args.no_goal_body),
-        device=args.device,
-    )
-
-
-def run_from_args(args: argparse.Namespace) -> int:
-    """Train from parsed :func:`add_mnet_arguments` options; returns the exit code (2 with a
-    one-line message on stderr for a usage or data error)."""
-    return run_training(args, "mnet", "MNet", lambda ctx: train_mnet(
-        args.data, args.out, config_from_args(args), features_dir=args.features,
-        gso_dir=args.gso_dir, resume=not args.no_resume, ctx=ctx))
+#: ``goalgrasp train mnet`` (:class:`~goalgrasp.train.command.TrainCommand`).
+MNET_COMMAND = TrainCommand(
+    name="mnet", label="MNet",
+    description="Train MNet on a folder of approach-and-grasp motion sequences.",
+    data_help="folder of motion .npz files", config_type=MNetTrainConfig,
+    options=(ConfigOption("model.width"), ConfigOption("model.blocks"),
+             ConfigOption("model.frame_width"),
+             ConfigOption("model.future_frames", choices=(1, 5, 10)),
+             ConfigOption("model.dropout"), ConfigOption("features.stride"),
+             ConfigOption("features.goal_body", help="leave the goal body out of the input "
+                          "(the paper's inputs only)")),
+    train=train_mnet)
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``python -m goalgrasp.train.mnet``; returns the exit code."""
-    return run_from_args(build_parser().parse_args(argv))
+    return MNET_COMMAND.main(argv)
 
 
 if __name__ == "__main__":
