@@ -37,7 +37,7 @@ import numpy as np
 import roma
 import torch
 
-import goalgrasp
+from goalgrasp._version import __version__
 from goalgrasp.body.base import BodyModel
 from goalgrasp.export.files import output_path, write_bytes_atomic
 from goalgrasp.export.skeleton import Z_UP_TO_Y_UP, dominant_weights, skeleton_animation
@@ -189,7 +189,7 @@ def glb_bytes(motion: Motion, body: BodyModel, *, max_influences: Literal[4, 8] 
     nodes.append({"name": "body", "mesh": 0, "skin": 0})
     nodes.append({"name": str(motion.meta.get("object_name", "object")), "mesh": 1})
     gltf = {
-        "asset": {"version": "2.0", "generator": f"goalgrasp {goalgrasp.__version__}",
+        "asset": {"version": "2.0", "generator": f"goalgrasp {__version__}",
                   "extras": {"fps": motion.fps, "frames": frames,
                              "grasp_frame": motion.grasp_frame, "body_model": motion.body_model,
                              "axes": "y-up; glTF (x, y, z) = goalgrasp z-up world (x, z, -y)"}},
