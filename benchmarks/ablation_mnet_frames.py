@@ -29,7 +29,7 @@ from goalgrasp.data.mnet_set import (
     build_mnet_features,
     region_positions,
 )
-from goalgrasp.evaluate.metrics import rotation_error
+from goalgrasp.metrics import rotation_error
 from goalgrasp.models.blocks import rot6d_to_rotmat
 from goalgrasp.models.mnet import MNetConfig
 from goalgrasp.rollout import MotionModel, predict_frames

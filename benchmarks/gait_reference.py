@@ -2,7 +2,7 @@
 
     python benchmarks/gait_reference.py [--cmu ../shared/data/mocap/cmu] [--fps 30]
 
-Prints one row per clip (``goalgrasp.evaluate.gait.cmu_reference``: pelvis = root joint, feet =
+Prints one row per clip (``goalgrasp.data.mocap.cmu_reference``: pelvis = root joint, feet =
 ankle/toe means, foot sliding on the foot joints), the median over all clips and over those on
 level ground, then the literature ranges the reports quote. ``02_06`` (bend and lift) is no
 walk and is left out.
@@ -14,7 +14,8 @@ import argparse
 import time
 from pathlib import Path
 
-from goalgrasp.evaluate.gait import HUMAN_GAIT_REFERENCE, HUMAN_REACH_REFERENCE, cmu_reference
+from goalgrasp.data.mocap import cmu_reference
+from goalgrasp.metrics import HUMAN_GAIT_REFERENCE, HUMAN_REACH_REFERENCE
 
 COLUMNS = (
     ("walk_speed_m_s", "speed m/s", "{:.2f}"),

@@ -1,4 +1,5 @@
-"""The motion-capture readers: tiny ASF/AMC and BVH files with known answers, the CMU clips."""
+"""The motion-capture readers: tiny ASF/AMC and BVH files with known answers, the CMU clips
+and their gait figures (the reference walks)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from goalgrasp.data.mocap import (
     CMU_UNIT_M,
     Y_UP_TO_Z_UP,
     MocapClip,
+    cmu_reference,
     load_mocap,
     read_asf_amc,
     read_bvh,
@@ -266,3 +268,20 @@ def test_cmu_clips(cmu_dir):
     pelvis = clip.joint("pelvis")
     assert 0.8 < np.median(pelvis[:, 2]) < 1.1
     assert np.linalg.norm(pelvis[-1, :2] - pelvis[0, :2]) > 2.0
+
+
+def test_cmu_reference(cmu_dir):
+    table = cmu_reference(cmu_dir)
+    assert {"02_01", "02_02", "03_01", "03_02", "131_01", "131_02", "median",
+            "median_level"} == set(table)
+    for clip in ("02_01", "02_02"):  # subject 2's ordinary walks
+        fig = table[clip]
+        assert 0.8 < fig["walk_speed_m_s"] < 1.8, (clip, fig)
+        assert 0.5 < fig["step_length_m"] < 0.9, (clip, fig)
+        assert 90 < fig["cadence_steps_min"] < 135, (clip, fig)
+        assert 0.01 < fig["pelvis_vertical_range_m"] < 0.06, (clip, fig)
+        assert fig["n_steps"] >= 4
+        # speed ~ step length x cadence
+        assert abs(fig["step_length_m"] * fig["cadence_steps_min"] / 60
+                   / fig["walk_speed_m_s"] - 1) < 0.15
+    assert 0.8 < table["median_level"]["walk_speed_m_s"] < 1.8

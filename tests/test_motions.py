@@ -58,7 +58,7 @@ def test_reach_profile_is_bell_shaped_with_an_early_peak():
 
 def test_sequence_walks_planted_and_ends_at_the_goal(anny_body, goal_grasp):
     from goalgrasp.data import resolve_object
-    from goalgrasp.evaluate.metrics import foot_sliding
+    from goalgrasp.metrics import foot_sliding
     from goalgrasp.synth.motions import sample_start, synthesize_motion
 
     obj = resolve_object(goal_grasp)

@@ -1,41 +1,26 @@
-"""Evaluation: the shared metric definitions (DESIGN §9) used by tests, benchmarks and reports."""
+"""Evaluation: scenarios, per-motion rows, summaries, reports and plots of generated and
+reference motions, measured with the shared metric definitions of :mod:`goalgrasp.metrics`
+(DESIGN §9).
 
-from goalgrasp.evaluate.metrics import (
-    GroundContact,
-    HandPenetration,
-    SurfaceLike,
-    contact_mask,
-    diversity,
-    finger_contacts,
-    foot_sliding,
-    foot_sliding_flags,
-    grasp_holds,
-    ground_contact,
-    hand_penetration,
-    head_orientation_error,
-    max_vertex_speed,
-    resample_to_30fps,
-    rotation_error,
-    translation_error,
-    v2v_error,
+Conventions (DESIGN §2): world frame, +z up, meters, 30 fps; units in the row keys' names.
+"""
+
+from goalgrasp.evaluate.gnet_eval import evaluate_gnet, gnet_table
+from goalgrasp.evaluate.motion_eval import (
+    evaluate_motions,
+    evaluate_rollouts,
+    motion_metrics,
+    motion_table,
 )
+from goalgrasp.evaluate.run import EvaluateConfig, run_evaluation
 
 __all__ = [
-    "SurfaceLike",
-    "GroundContact",
-    "HandPenetration",
-    "resample_to_30fps",
-    "foot_sliding_flags",
-    "foot_sliding",
-    "ground_contact",
-    "hand_penetration",
-    "contact_mask",
-    "finger_contacts",
-    "grasp_holds",
-    "head_orientation_error",
-    "max_vertex_speed",
-    "v2v_error",
-    "rotation_error",
-    "translation_error",
-    "diversity",
+    "EvaluateConfig",
+    "evaluate_gnet",
+    "evaluate_motions",
+    "evaluate_rollouts",
+    "gnet_table",
+    "motion_metrics",
+    "motion_table",
+    "run_evaluation",
 ]

@@ -2,7 +2,7 @@
 
 For each validation grasp (a sequence file: its object, object pose, body shape, and the
 approach direction from its root to the object), ``n_samples`` grasps are drawn and measured
-with the shared metrics (:mod:`goalgrasp.evaluate.metrics`, DESIGN §9), for GNet's raw output,
+with the shared metrics (:mod:`goalgrasp.metrics`, DESIGN §9), for GNet's raw output,
 for the refined output, and for the corpus grasp itself as a reference:
 
 - ``holds``: percent of grasps whose thumb and two other fingers touch (5 mm);
@@ -28,7 +28,8 @@ import torch
 
 from goalgrasp.data.gnet_set import find_gso_dir, object_centre_local
 from goalgrasp.data.sequence import load_sequence, resolve_object
-from goalgrasp.evaluate.metrics import (
+from goalgrasp.goal_grasp import GoalGraspModel
+from goalgrasp.metrics import (
     contact_mask,
     diversity,
     finger_contacts,
@@ -36,7 +37,6 @@ from goalgrasp.evaluate.metrics import (
     hand_penetration,
     head_orientation_error,
 )
-from goalgrasp.goal_grasp import GoalGraspModel
 from goalgrasp.objects import ObjectSurface
 from goalgrasp.refine.gnet_refine import GNetRefineConfig
 

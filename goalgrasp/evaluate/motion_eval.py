@@ -11,7 +11,7 @@ Per motion (:func:`motion_metrics`; units in the names):
 - ``head_error_last_s_deg``: mean angle between the head direction and the head-to-object
   direction over the last second before the grasp;
 - ``max_vertex_speed_m_s``: the fastest vertex between two frames (jumps);
-- ``n_steps``: footfalls (:func:`goalgrasp.evaluate.gait.gait_figures`), ``start_distance_m``
+- ``n_steps``: footfalls (:func:`goalgrasp.metrics.gait.gait_figures`), ``start_distance_m``
   (horizontal, from the start root to the object centre) and ``steps_per_m``;
 - ``duration_s``; ``reached`` (the roll-out reached the grasp by itself) when ``meta`` says.
 
@@ -33,11 +33,11 @@ import numpy as np
 import torch
 
 from goalgrasp.body import BodyModel, create_body
-from goalgrasp.evaluate.gait import gait_figures
-from goalgrasp.evaluate.metrics import (
+from goalgrasp.metrics import (
     contact_mask,
     finger_contacts,
     foot_sliding,
+    gait_figures,
     grasp_holds,
     ground_contact,
     hand_penetration,

@@ -17,9 +17,9 @@ from pathlib import Path
 from typing import Any
 
 from goalgrasp.data.gnet_set import find_gso_dir
+from goalgrasp.data.mocap import CMU_WALKS
 from goalgrasp.data.reference import SequenceBodies, sequence_to_motion
 from goalgrasp.data.sequence import load_sequence
-from goalgrasp.evaluate.gait import CMU_WALKS
 from goalgrasp.evaluate.report import CMU_LABEL
 from goalgrasp.evaluate.rows import clip_row, motion_row
 
@@ -51,7 +51,7 @@ def reference_jobs(references: tuple[str, ...] | list[str], cmu: str | None = No
     Args:
         references: folders of sequence files, ``DIR`` or ``LABEL=DIR`` (every ``*.npz``
             below, sorted; the first ``max_reference`` of each).
-        cmu: folder of the CMU clips (``goalgrasp.evaluate.gait.CMU_WALKS`` found there).
+        cmu: folder of the CMU clips (``goalgrasp.data.mocap.CMU_WALKS`` found there).
     Raises:
         FileNotFoundError: a missing folder or no CMU walk; ValueError: no sequence file.
     """

@@ -5,9 +5,9 @@ turned into a :class:`~goalgrasp.motion.Motion` by
 :func:`goalgrasp.data.reference.sequence_to_motion`) is measured by :func:`motion_row`:
 ``goalgrasp.evaluate.motion_eval.motion_metrics`` (holds, penetration_mm,
 foot_sliding_pct on the whole mesh, ground_min_cm, head_error_last_s_deg, max_vertex_speed_m_s,
-n_steps, ...) plus the gait figures of ``goalgrasp.evaluate.gait.gait_figures`` on the same
+n_steps, ...) plus the gait figures of ``goalgrasp.metrics.gait.gait_figures`` on the same
 kind of points a mocap skeleton gives (each foot = the mean of its sole centre and ankle joint,
-as ``goalgrasp.evaluate.motion_figures.sequence_gait`` does): ``walk_speed_m_s``,
+as ``goalgrasp.metrics.body_figures.sequence_gait`` does): ``walk_speed_m_s``,
 ``step_length_m``, ``cadence_steps_min`` and ``foot_sliding_joints_pct`` (the paper's foot
 sliding on those foot points). A CMU clip (:func:`clip_row`) has no mesh and no object: its
 ``foot_sliding_pct`` and ``foot_sliding_joints_pct`` are both on its foot joints, its
@@ -25,15 +25,14 @@ from typing import Any
 
 import numpy as np
 
+from goalgrasp import metrics
 from goalgrasp.body import BodyModel, create_body
-from goalgrasp.evaluate.gait import clip_gait_figures, gait_figures
-from goalgrasp.evaluate.metrics import foot_sliding, ground_contact, max_vertex_speed
+from goalgrasp.data.mocap import clip_gait_figures, load_mocap
 from goalgrasp.evaluate.motion_eval import motion_metrics
-from goalgrasp.evaluate.motion_figures import HAND_JOINTS
+from goalgrasp.metrics import foot_sliding, gait_figures, ground_contact, max_vertex_speed
 from goalgrasp.motion import Motion
 
-__all__ = ["GAIT_KEYS", "clean", "clip_row", "foot_points", "motion_row",
-           ]
+__all__ = ["GAIT_KEYS", "clean", "clip_row", "foot_points", "motion_row"]
 
 #: Gait figures added to every body-model row (units in the names).
 GAIT_KEYS = ("walk_speed_m_s", "step_length_m", "cadence_steps_min")
@@ -62,16 +61,8 @@ def clean(row: dict[str, Any]) -> dict[str, Any]:
 
 def foot_points(motion: Motion, body: BodyModel) -> tuple[np.ndarray, np.ndarray]:
     """(T, 3) left and right foot points of a body-model motion: the mean of the sole's vertex
-    centre and the ankle joint, meters (the points a mocap clip's ankle/toe mean stands for)."""
-    names = HAND_JOINTS.get(body.name)
-    if names is None:
-        raise ValueError(f"no foot joints known for body {body.name!r}; known: "
-                         f"{', '.join(HAND_JOINTS)}.")
-    feet = []
-    for sole, ankle in ((body.regions.left_sole, names[3]), (body.regions.right_sole, names[4])):
-        j = motion.joint_names.index(ankle)
-        feet.append(0.5 * (motion.vertices[:, sole.cpu().numpy()].mean(1) + motion.joints[:, j]))
-    return feet[0], feet[1]
+    centre and the ankle joint, meters (:func:`goalgrasp.metrics.body_figures.foot_points`)."""
+    return metrics.foot_points(motion.vertices, motion.joints, body)
 
 
 def motion_row(motion: Motion, body: BodyModel | None = None) -> dict[str, Any]:
@@ -95,9 +86,7 @@ def motion_row(motion: Motion, body: BodyModel | None = None) -> dict[str, Any]:
 
 def clip_row(path: str | Path, fps: float = 30.0) -> dict[str, Any]:
     """The gait, sliding and ground metrics of one mocap clip (``goalgrasp.data.mocap``),
-    resampled to ``fps``: the same functions as ``goalgrasp.evaluate.gait.cmu_reference``."""
-    from goalgrasp.data.mocap import load_mocap
-
+    resampled to ``fps``: the same functions as ``goalgrasp.data.mocap.cmu_reference``."""
     clip = load_mocap(path)
     row: dict[str, Any] = dict(clip_gait_figures(clip, fps))
     c = clip.resample(fps)

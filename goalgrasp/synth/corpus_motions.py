@@ -193,9 +193,9 @@ def write_motion_report(out: Path, n: int, elapsed: float = 0.0, new: int = 0,
 
 def _realism(out: Path, records: list[dict], limit: int = 200) -> dict:
     """Gait and reach figures of (up to ``limit``) accepted sequences, and of the CMU clips
-    when they are found, measured with the same code (goalgrasp.evaluate.gait)."""
+    when they are found, measured with the same code (goalgrasp.metrics)."""
     from goalgrasp.data.sequence import load_sequence
-    from goalgrasp.evaluate.motion_figures import sequence_gait
+    from goalgrasp.metrics import sequence_gait
 
     files = [out / r["file"] for r in records if r["passed"]][:limit]
     if not files:
@@ -208,7 +208,7 @@ def _realism(out: Path, records: list[dict], limit: int = 200) -> dict:
     corpus = {k: _summary([r[k] for r in rows if isinstance(r.get(k), int | float)
                            and np.isfinite(r[k])]) for k in keys}
     result = {"corpus": corpus, "measured_sequences": len(rows)}
-    from goalgrasp.evaluate.gait import cmu_reference
+    from goalgrasp.data.mocap import cmu_reference
 
     # The CMU clips: $GOALGRASP_CMU_DIR, or ../shared/data/mocap/cmu beside a checkout.
     default = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "mocap" / "cmu"
@@ -234,7 +234,7 @@ REALISM_ROWS = (
 
 def realism_table(realism: dict) -> list[str]:
     """Markdown rows: corpus median (p10-p90) beside the CMU walks and the literature."""
-    from goalgrasp.evaluate.gait import HUMAN_GAIT_REFERENCE, HUMAN_REACH_REFERENCE
+    from goalgrasp.metrics import HUMAN_GAIT_REFERENCE, HUMAN_REACH_REFERENCE
 
     literature = dict(HUMAN_GAIT_REFERENCE)
     literature["reach_peak_time"] = HUMAN_REACH_REFERENCE["peak_speed_time"]

@@ -21,9 +21,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from goalgrasp import metrics
 from goalgrasp.body.base import BodyModel
 from goalgrasp.body.limits import joint_limits
-from goalgrasp.evaluate import metrics
 from goalgrasp.objects.sdf_grid import box_signed_distance
 from goalgrasp.objects.surface import ObjectSurface
 

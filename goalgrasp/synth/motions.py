@@ -22,7 +22,7 @@ import torch
 from goalgrasp.body.base import BodyModel
 from goalgrasp.body.standing import standing_pose
 from goalgrasp.data.sequence import Sequence
-from goalgrasp.evaluate.metrics import foot_sliding, ground_contact, max_vertex_speed
+from goalgrasp.metrics import foot_sliding, ground_contact, max_vertex_speed
 from goalgrasp.objects import ObjectSurface, place_at_pose
 from goalgrasp.synth.gate import grasp_gate
 from goalgrasp.synth.motion_solve import MotionSolveConfig, body_yaw, footprints, solve_motion

@@ -1,4 +1,4 @@
-"""Gait and reach measurements from plain arrays, the same code for mocap and generated motion.
+"""Gait measurements from plain arrays, the same code for mocap and generated motion.
 
 Conventions (DESIGN §2): world +z up, meters, seconds; inputs are numpy arrays or tensors at any
 frame rate ``fps`` (figures are rates and distances, so they do not depend on it, except the
@@ -6,11 +6,11 @@ foot-sliding metric, which is defined at 30 fps and resamples). What to pass:
 
 - CMU clips (``goalgrasp.data.mocap.MocapClip``): pelvis = the root joint, each foot = the mean
   of its ankle and toe (ball) joints, lowest points = the foot joints (ankles, toes, toe tips);
-  :func:`clip_gait_figures` does that.
+  ``goalgrasp.data.mocap.clip_gait_figures`` does that.
 - Body-model motions (corpus, generated): pelvis = the root joint (``output.joints[:, 0]``),
   each foot = the mean of its sole vertices (``body.regions.left_sole`` / ``right_sole``) or of
   its ankle and toe joints, lowest points = the body vertices (e.g. ``body.regions.body_sample``
-  or the whole mesh).
+  or the whole mesh); :mod:`goalgrasp.metrics.body_figures` does that.
 
 Definitions (the thresholds are the module constants below, each a keyword argument):
 
@@ -36,25 +36,19 @@ Definitions (the thresholds are the module constants below, each a keyword argum
   walking part; pelvis vertical range = median over strides lying in the walking part of the
   peak-to-peak pelvis height after removing the straight line between the stride's two ends
   (for tilted floors and slopes); number of steps = all footfalls of the clip; foot sliding =
-  ``goalgrasp.evaluate.metrics.foot_sliding`` on the lowest points (DESIGN §9).
-- **Reach** (:func:`reach_timing`): within the last :data:`REACH_MAX_DURATION` seconds before
-  the grasp frame, the peak of the hand's speed (relative to the pelvis when given, which
-  removes the walk; smoothed over :data:`SMOOTH_SECONDS`); the reach starts at the last frame
-  before the peak whose speed is below :data:`REACH_ONSET` times the peak (where the hand speed
-  last rises above that threshold). Times are normalised: 0 at the start, 1 at the grasp.
+  :func:`goalgrasp.metrics.ground.foot_sliding` on the lowest points (DESIGN §9).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import torch
-from scipy.ndimage import minimum_filter1d, uniform_filter1d
+from scipy.ndimage import minimum_filter1d
 
-from goalgrasp.data.mocap import MocapClip, load_mocap
-from goalgrasp.evaluate.metrics import foot_sliding
+from goalgrasp.metrics._arrays import ArrayLike, array64, check_fps, frames_of
+from goalgrasp.metrics.ground import foot_sliding
 
 __all__ = [
     "CONTACT_HEIGHT",
@@ -65,26 +59,15 @@ __all__ = [
     "MIN_STEP",
     "WALK_SPEED",
     "SPEED_WINDOW",
-    "SMOOTH_SECONDS",
-    "REACH_ONSET",
-    "REACH_MAX_DURATION",
-    "HUMAN_REACH_REFERENCE",
     "HUMAN_GAIT_REFERENCE",
-    "CMU_WALKS",
-    "CMU_UNEVEN",
     "Footfall",
     "Step",
-    "Reach",
     "horizontal_speed",
     "foot_contacts",
     "footfalls",
     "steps",
     "walking_frames",
     "gait_figures",
-    "reach_timing",
-    "aperture_timing",
-    "clip_gait_figures",
-    "cmu_reference",
 ]
 
 CONTACT_HEIGHT = 0.05
@@ -106,22 +89,6 @@ WALK_SPEED = 0.2
 CMU 02_06; CMU 131_02's slow stylised walk moves at 0.2-0.4 m/s)."""
 SPEED_WINDOW = 1.0
 """Seconds of the centred window over which the pelvis speed is measured."""
-SMOOTH_SECONDS = 0.1
-"""Moving-average window (seconds) applied to hand speed and aperture before the peaks."""
-REACH_ONSET = 0.05
-"""Share of the peak hand speed below which the hand is at rest before a reach (5 %, the usual
-movement-onset criterion; a minimum-jerk reach then peaks at 0.47 instead of 0.5)."""
-REACH_MAX_DURATION = 2.0
-"""Seconds before the grasp frame searched for the reach's speed peak."""
-
-HUMAN_REACH_REFERENCE = {
-    "peak_speed_time": (0.30, 0.40),
-    "peak_aperture_time": (0.60, 0.70),
-    "source": "Jeannerod, 'The timing of natural prehension movements', J. Motor Behavior 16(3), "
-              "1984: peak wrist velocity at about 30-40 % and peak grip aperture at about "
-              "60-70 % of the reach duration",
-}
-"""Normalised times (0 = reach start, 1 = grasp) of human reaches, for reports."""
 HUMAN_GAIT_REFERENCE = {
     "walk_speed_m_s": (1.2, 1.5),
     "cadence_steps_min": (100.0, 125.0),
@@ -131,14 +98,7 @@ HUMAN_GAIT_REFERENCE = {
               "Winter, 'Biomechanics and Motor Control of Human Movement' (2009)",
 }
 """Typical ranges of healthy adult free walking, for reports (the CMU clips are the measured
-reference, :func:`cmu_reference`)."""
-CMU_WALKS = ("02_01.amc", "02_02.amc", "03_01.amc", "03_02.amc", "131_01.bvh", "131_02.bvh")
-"""The CMU clips of walking in ``shared/data/mocap/cmu`` (``02_06`` bends and lifts: no walk)."""
-CMU_UNEVEN = ("03_01", "03_02")
-"""CMU walks on uneven terrain (subject 3's feet stand on levels up to 0.4 m apart): their pelvis
-vertical range measures the terrain, not the gait, so ``median_level`` leaves them out."""
-
-ArrayLike = np.ndarray | torch.Tensor
+reference, :func:`goalgrasp.data.mocap.cmu_reference`)."""
 
 
 @dataclass(frozen=True)
@@ -164,39 +124,9 @@ class Step:
     duration: float
 
 
-@dataclass(frozen=True)
-class Reach:
-    """A reach: frames ``start``, ``peak`` (hand speed peak), ``end`` (grasp); ``peak_time``
-    = (peak - start) / (end - start) in [0, 1]; ``duration`` in seconds; ``peak_speed`` m/s."""
-
-    start: int
-    peak: int
-    end: int
-    peak_time: float
-    duration: float
-    peak_speed: float
 
 
-# --- helpers ----------------------------------------------------------------------------------
-def _array(name: str, x: ArrayLike, shape: tuple[int | str, ...]) -> np.ndarray:
-    """Float64 array of ``shape`` (an int: that size; a str: any size, named in the message)."""
-    if isinstance(x, torch.Tensor):
-        x = x.detach().cpu().numpy()
-    a = np.asarray(x, dtype=np.float64)
-    if a.ndim != len(shape) or any(isinstance(s, int) and g != s
-                                   for g, s in zip(a.shape, shape, strict=True)):
-        readable = "(" + ", ".join(str(s) for s in shape) + ")"
-        raise ValueError(f"{name} must have shape {readable}, got {a.shape}.")
-    if not np.isfinite(a).all():
-        raise ValueError(f"{name} holds NaN or infinite values; pass finite positions.")
-    return a
-
-
-def _check_fps(fps: float) -> None:
-    if not fps > 0:
-        raise ValueError(f"fps must be > 0, got {fps}.")
-
-
+# --- helpers ---------------------------------------------------------------------------------
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """(start, end) inclusive index pairs of the True runs of a 1-D bool array."""
     padded = np.concatenate([[False], mask, [False]]).astype(np.int8)
@@ -204,19 +134,12 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
-def _frames(seconds: float, fps: float) -> int:
-    return max(1, int(round(seconds * fps)))
-
 
 def _interquartile_mean(values: list[float]) -> float:
     v = np.asarray(values, dtype=np.float64)
     low, high = np.percentile(v, 25, method="lower"), np.percentile(v, 75, method="higher")
     return float(v[(v >= low) & (v <= high)].mean())
 
-
-def _smooth(x: np.ndarray, fps: float, seconds: float) -> np.ndarray:
-    size = _frames(seconds, fps)
-    return uniform_filter1d(x, size, mode="nearest") if size > 1 else x
 
 
 def horizontal_speed(points: ArrayLike, fps: float) -> np.ndarray:
@@ -228,11 +151,12 @@ def horizontal_speed(points: ArrayLike, fps: float) -> np.ndarray:
     Returns:
         (T,) speeds, m/s.
     """
-    _check_fps(fps)
-    p = _array("points", points, ("T", 3))
+    check_fps(fps)
+    p = array64("points", points, ("T", 3))
     if p.shape[0] < 2:
         raise ValueError(f"points need at least 2 frames for a speed, got {p.shape[0]}.")
     return np.linalg.norm(np.gradient(p[:, :2], axis=0), axis=-1) * fps
+
 
 
 # --- contacts, footfalls, steps -----------------------------------------------------------------
@@ -253,15 +177,15 @@ def foot_contacts(foot: ArrayLike, fps: float, height: float = CONTACT_HEIGHT,
     Returns:
         (T,) bool, True where the foot is in contact.
     """
-    p = _array("foot", foot, ("T", 3))
+    p = array64("foot", foot, ("T", 3))
     v = horizontal_speed(p, fps)
     z = p[:, 2]
-    floor = minimum_filter1d(z, 2 * (_frames(floor_window, fps) // 2) + 1, mode="nearest")
+    floor = minimum_filter1d(z, 2 * (frames_of(floor_window, fps) // 2) + 1, mode="nearest")
     contact = (z - floor < height) & (v < speed)
     for a, b in _runs(~contact):
-        if a > 0 and b < len(contact) - 1 and b - a + 1 < _frames(min_swing, fps):
+        if a > 0 and b < len(contact) - 1 and b - a + 1 < frames_of(min_swing, fps):
             contact[a:b + 1] = True
-    shortest = _frames(min_duration, fps)
+    shortest = frames_of(min_duration, fps)
     for a, b in _runs(contact):
         if b - a + 1 < shortest:
             contact[a:b + 1] = False
@@ -282,7 +206,7 @@ def footfalls(left_contact: ArrayLike, right_contact: ArrayLike, left_foot: Arra
     for side, contact, foot in (("left", left_contact, left_foot),
                                 ("right", right_contact, right_foot)):
         c = np.asarray(contact, dtype=bool)
-        p = _array(f"{side}_foot", foot, (len(c), 3))
+        p = array64(f"{side}_foot", foot, (len(c), 3))
         for a, b in _runs(c):
             if a > 0:
                 found.append(Footfall(a, b, side, np.median(p[a:b + 1, :2], axis=0)))
@@ -304,8 +228,8 @@ def steps(falls: list[Footfall], fps: float, pelvis: ArrayLike | None = None,
         One :class:`Step` per consecutive pair of footfalls with different feet at least
         ``min_duration`` apart.
     """
-    _check_fps(fps)
-    p = None if pelvis is None else _array("pelvis", pelvis, ("T", 3))
+    check_fps(fps)
+    p = None if pelvis is None else array64("pelvis", pelvis, ("T", 3))
     out = []
     for a, b in zip(falls[:-1], falls[1:], strict=True):
         if a.side == b.side or (b.frame - a.frame) / fps < min_duration:
@@ -332,12 +256,12 @@ def walking_frames(pelvis: ArrayLike, fps: float, threshold: float = WALK_SPEED,
     Returns:
         ``(walking, speed)``: (T,) bool walking frames and (T,) pelvis speeds, m/s.
     """
-    _check_fps(fps)
-    p = _array("pelvis", pelvis, ("T", 3))
+    check_fps(fps)
+    p = array64("pelvis", pelvis, ("T", 3))
     t_count = p.shape[0]
     if t_count < 2:
         raise ValueError(f"pelvis needs at least 2 frames, got {t_count}.")
-    half = max(1, _frames(window, fps) // 2)
+    half = max(1, frames_of(window, fps) // 2)
     idx = np.arange(t_count)
     lo, hi = np.maximum(idx - half, 0), np.minimum(idx + half, t_count - 1)
     speed = np.linalg.norm(p[hi, :2] - p[lo, :2], axis=-1) * fps / (hi - lo)
@@ -363,10 +287,10 @@ def gait_figures(pelvis: ArrayLike, left_foot: ArrayLike, right_foot: ArrayLike,
         ``contact_share`` (share of walking frames with each foot down, mean of both feet) and
         ``foot_sliding_pct`` (NaN without ``lowest``).
     """
-    p = _array("pelvis", pelvis, ("T", 3))
+    p = array64("pelvis", pelvis, ("T", 3))
     t_count = p.shape[0]
-    left = _array("left_foot", left_foot, (t_count, 3))
-    right = _array("right_foot", right_foot, (t_count, 3))
+    left = array64("left_foot", left_foot, (t_count, 3))
+    right = array64("right_foot", right_foot, (t_count, 3))
     walking, speed = walking_frames(p, fps)
     contacts = {s: foot_contacts(f, fps, **thresholds) for s, f in (("left", left),
                                                                    ("right", right))}
@@ -383,7 +307,7 @@ def gait_figures(pelvis: ArrayLike, left_foot: ArrayLike, right_foot: ArrayLike,
     sliding = nan
     if lowest is not None:
         low = lowest.detach().cpu().numpy() if isinstance(lowest, torch.Tensor) else lowest
-        sliding = foot_sliding(_array("lowest", low, (t_count, "P", 3)), fps)
+        sliding = foot_sliding(array64("lowest", low, (t_count, "P", 3)), fps)
     share = (np.mean([contacts[s][walking].mean() for s in contacts])
              if walking.any() else nan)
     return {
@@ -399,97 +323,3 @@ def gait_figures(pelvis: ArrayLike, left_foot: ArrayLike, right_foot: ArrayLike,
         "foot_sliding_pct": float(sliding),
     }
 
-
-# --- reach ---------------------------------------------------------------------------------------
-def reach_timing(hand: ArrayLike, fps: float, end_frame: int, pelvis: ArrayLike | None = None,
-                 onset: float = REACH_ONSET,
-                 max_duration: float = REACH_MAX_DURATION) -> Reach:
-    """When the hand is fastest within the reach (module docstring: "Reach").
-
-    Args:
-        hand: (T, 3) hand (wrist) positions, meters.
-        fps: frames per second.
-        end_frame: the grasp frame (the reach's end), 1 <= end_frame < T.
-        pelvis: optional (T, 3) pelvis positions; the speed is then of ``hand - pelvis``.
-        onset: share of the peak speed that marks the start.
-        max_duration: seconds before ``end_frame`` searched for the peak.
-    Returns:
-        :class:`Reach`; compare ``peak_time`` with ``HUMAN_REACH_REFERENCE["peak_speed_time"]``.
-    """
-    _check_fps(fps)
-    h = _array("hand", hand, ("T", 3))
-    t_count = h.shape[0]
-    if not 1 <= end_frame < t_count:
-        raise ValueError(f"end_frame must be in [1, {t_count - 1}] for {t_count} frames, got "
-                         f"{end_frame}.")
-    rel = h - _array("pelvis", pelvis, (t_count, 3)) if pelvis is not None else h
-    speed = _smooth(np.linalg.norm(np.gradient(rel, axis=0), axis=-1) * fps, fps, SMOOTH_SECONDS)
-    first = max(0, end_frame - _frames(max_duration, fps))
-    peak = first + int(np.argmax(speed[first:end_frame + 1]))
-    if peak >= end_frame:
-        raise ValueError(f"the hand is fastest at the grasp frame {end_frame}, so no reach "
-                         f"ends there; pass the frame where the hand arrives.")
-    quiet = np.flatnonzero(speed[first:peak] < onset * speed[peak])
-    start = first + int(quiet[-1]) if len(quiet) else first
-    return Reach(start, peak, end_frame, (peak - start) / (end_frame - start),
-                 (end_frame - start) / fps, float(speed[peak]))
-
-
-def aperture_timing(aperture: ArrayLike, fps: float, start: int, end: int) -> float:
-    """Normalised time of the peak grip aperture within a reach.
-
-    Args:
-        aperture: (T,) thumb-tip to index-tip distance per frame, meters.
-        fps: frames per second (the aperture is smoothed over :data:`SMOOTH_SECONDS`).
-        start, end: the reach's first and last frames (:class:`Reach`), start < end < T.
-    Returns:
-        (peak frame - start) / (end - start) in [0, 1]; compare with
-        ``HUMAN_REACH_REFERENCE["peak_aperture_time"]``.
-    """
-    _check_fps(fps)
-    a = _array("aperture", aperture, ("T",))
-    if not 0 <= start < end < len(a):
-        raise ValueError(f"need 0 <= start < end < {len(a)}, got start={start}, end={end}.")
-    peak = start + int(np.argmax(_smooth(a, fps, SMOOTH_SECONDS)[start:end + 1]))
-    return (peak - start) / (end - start)
-
-
-# --- mocap references ---------------------------------------------------------------------------
-def clip_gait_figures(clip: MocapClip, fps: float = 30.0) -> dict[str, float]:
-    """:func:`gait_figures` of a ``goalgrasp.data.mocap.MocapClip`` resampled to ``fps``: pelvis
-    = root, feet = ankle/toe means, lowest points = the foot joints."""
-    c = clip.resample(fps)
-    left, right = c.feet()
-    return gait_figures(c.joint("pelvis"), left, right, c.fps, lowest=c.foot_points())
-
-
-def cmu_reference(cmu_dir: str | Path, fps: float = 30.0,
-                  clips: tuple[str, ...] = CMU_WALKS) -> dict[str, dict[str, float]]:
-    """Gait figures of the CMU walking clips and their median, at ``fps``.
-
-    Args:
-        cmu_dir: folder of the CMU files (``shared/data/mocap/cmu``).
-        fps: frame rate the clips are resampled to (30, the project's).
-        clips: file names (:data:`CMU_WALKS`; ``02_06`` is a bend-and-lift, not a walk).
-    Returns:
-        ``{clip stem: figures, ..., "median": figures, "median_level": figures}``: the median
-        over all clips and over those on level ground (not :data:`CMU_UNEVEN`); NaN figures
-        are left out of the median of their key.
-    """
-    folder = Path(cmu_dir)
-    if not folder.is_dir():
-        raise FileNotFoundError(f"CMU folder not found: {folder}; pass shared/data/mocap/cmu.")
-    table = {Path(name).stem: clip_gait_figures(load_mocap(folder / name), fps) for name in clips}
-    level = [row for stem, row in table.items() if stem not in CMU_UNEVEN]
-    table["median"] = _median(list(table.values()))
-    table["median_level"] = _median(level)
-    return table
-
-
-def _median(rows: list[dict[str, float]]) -> dict[str, float]:
-    out = {}
-    for key in (rows[0] if rows else {}):
-        values = np.array([row[key] for row in rows], dtype=np.float64)
-        values = values[np.isfinite(values)]
-        out[key] = float(np.median(values)) if len(values) else float("nan")
-    return out

@@ -1,0 +1,127 @@
+"""Metrics: the shared definitions (DESIGN §9) used by refinement, the corpus, evaluation,
+benchmarks and tests alike, computed from plain arrays (vertices, joint positions, fps).
+
+Conventions: world +z up, ground z = 0, meters in, 30 fps (DESIGN §2). Units out are in each
+function's name or docstring: percent for foot sliding, mm for penetration depth, cm for vertex,
+translation and diversity errors, degrees for angles, m/s for speeds, "shares" as fractions in
+[0, 1].
+
+**Inputs and return types.** Every array argument may be a ``torch.Tensor`` (any device, with or
+without grad) or a ``numpy.ndarray``; metrics are computed in float64 on the CPU and are not
+differentiable (training losses live with the models). Aggregate metrics return a Python
+``float`` (or a dataclass of floats and numpy arrays); per-item metrics return a
+``numpy.ndarray`` shaped like the leading (batch) dimensions of the input, or a ``float``
+(``bool`` for masks' reductions) when the input has no leading dimensions.
+
+Modules: :mod:`~goalgrasp.metrics.ground` (foot sliding, ground contact, vertex speed),
+:mod:`~goalgrasp.metrics.contact` (hand penetration, contact, holds),
+:mod:`~goalgrasp.metrics.head` (head orientation), :mod:`~goalgrasp.metrics.errors` (V2V,
+rotation, translation, diversity), :mod:`~goalgrasp.metrics.gait` (footfalls, steps, gait
+figures), :mod:`~goalgrasp.metrics.reach` (reach and aperture timing) and
+:mod:`~goalgrasp.metrics.body_figures` (those figures of a body-model motion).
+"""
+
+from goalgrasp.metrics.body_figures import (
+    HAND_JOINTS,
+    WALKING_REACH_ONSET,
+    SequenceLike,
+    body_gait,
+    foot_points,
+    sequence_gait,
+)
+from goalgrasp.metrics.contact import (
+    HandPenetration,
+    SurfaceLike,
+    contact_mask,
+    finger_contacts,
+    grasp_holds,
+    hand_penetration,
+)
+from goalgrasp.metrics.errors import diversity, rotation_error, translation_error, v2v_error
+from goalgrasp.metrics.gait import (
+    CONTACT_HEIGHT,
+    CONTACT_SPEED,
+    FLOOR_WINDOW,
+    HUMAN_GAIT_REFERENCE,
+    MIN_CONTACT,
+    MIN_STEP,
+    MIN_SWING,
+    SPEED_WINDOW,
+    WALK_SPEED,
+    Footfall,
+    Step,
+    foot_contacts,
+    footfalls,
+    gait_figures,
+    horizontal_speed,
+    steps,
+    walking_frames,
+)
+from goalgrasp.metrics.ground import (
+    GroundContact,
+    foot_sliding,
+    foot_sliding_flags,
+    ground_contact,
+    max_vertex_speed,
+    resample_to_30fps,
+)
+from goalgrasp.metrics.head import head_orientation_error
+from goalgrasp.metrics.reach import (
+    HUMAN_REACH_REFERENCE,
+    REACH_MAX_DURATION,
+    REACH_ONSET,
+    SMOOTH_SECONDS,
+    Reach,
+    aperture_timing,
+    reach_timing,
+)
+
+__all__ = [
+    "CONTACT_HEIGHT",
+    "CONTACT_SPEED",
+    "FLOOR_WINDOW",
+    "HAND_JOINTS",
+    "HUMAN_GAIT_REFERENCE",
+    "HUMAN_REACH_REFERENCE",
+    "MIN_CONTACT",
+    "MIN_STEP",
+    "MIN_SWING",
+    "REACH_MAX_DURATION",
+    "REACH_ONSET",
+    "SMOOTH_SECONDS",
+    "SPEED_WINDOW",
+    "WALKING_REACH_ONSET",
+    "WALK_SPEED",
+    "Footfall",
+    "GroundContact",
+    "HandPenetration",
+    "Reach",
+    "SequenceLike",
+    "Step",
+    "SurfaceLike",
+    "aperture_timing",
+    "body_gait",
+    "contact_mask",
+    "diversity",
+    "finger_contacts",
+    "foot_contacts",
+    "foot_points",
+    "foot_sliding",
+    "foot_sliding_flags",
+    "footfalls",
+    "gait_figures",
+    "grasp_holds",
+    "ground_contact",
+    "hand_penetration",
+    "head_orientation_error",
+    "horizontal_speed",
+    "max_vertex_speed",
+    "reach_timing",
+    "resample_to_30fps",
+    "rotation_error",
+    "sequence_gait",
+    "steps",
+    "translation_error",
+    "v2v_error",
+    "walking_frames",
+]
