@@ -316,7 +316,7 @@ def test_missing_smplx_model_and_wrong_template(small_root, model_dir, arrays, t
 
 def test_convert_grab_leaves_no_partial_sequence(grab_root, model_dir, tmp_path, monkeypatch):
     """A write failing half-way through a sequence removes that sequence's files."""
-    import goalgrasp.data.grab as grab_module
+    import goalgrasp.data.grab.convert as grab_module
 
     calls, real = [], grab_module.save_sequence
 

@@ -1,4 +1,4 @@
-"""Reading GRAB (Taheri et al., ECCV 2020) into goalgrasp sequences (DESIGN §8).
+"""Reading GRAB (Taheri et al., ECCV 2020) sequences as SMPL-X poses (DESIGN §8).
 
 GRAB is licensed (non-commercial, no redistribution): goalgrasp never ships nor downloads it,
 nor anything derived from it. Users who have it, and their own SMPL-X model files
@@ -37,30 +37,15 @@ Conversion (the conventions of GRAB's own loaders):
   sequence has no table or its mesh is missing).
 - world: GRAB is z-up, meters, ground z = 0, like goalgrasp: kept as is.
 
-Selection (GOAL, Taheri et al. CVPR 2022), on the object's origin (GRAB ``transl``):
-
-- static grasps (GNet): frames where a right non-thumb finger touches the object (a label in
-  41..52 in ``contact.object``), no left finger does (26..40), and the object is 5 mm to 15 cm
-  above its frame-0 height and within 10 cm of its frame-0 x/y position.
-- motion (MNet): from the motion onset to the grasp frame, the first frame the object is more
-  than 4 mm above its frame-0 height; kept only if a right non-thumb finger and no left finger
-  touches it there. **Onset**: the first frame from which an elbow's local rotation turns
-  faster than 0.42 rad/s over 3 consecutive frame steps; frame 0 if none does (the official
-  code thresholds the Frobenius norm of the left elbow's dR/dt at 0.6 /s, about 0.42 rad/s,
-  and starts after the third frame above it).
-  Downsampled 120 -> 30 fps by keeping every 4th frame counted back from the grasp frame, so
-  the grasp frame is the last one.
-
 Split: by object (:data:`GRAB_SPLITS`; every other object is ``"train"``).
 """
 
 from __future__ import annotations
 
-import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import roma
@@ -68,24 +53,16 @@ import torch
 import trimesh
 
 from goalgrasp.body.smplx import SMPLXBody, smplx_params_to_pose
-from goalgrasp.body.smplx_file import SMPLX_JOINT_NAMES, find_smplx_model
-from goalgrasp.data.sequence import Sequence, save_sequence
+from goalgrasp.body.smplx_file import find_smplx_model
 
 __all__ = [
     "GRAB_FPS",
     "GRAB_SPLITS",
-    "RIGHT_NON_THUMB_LABELS",
-    "LEFT_FINGER_LABELS",
     "GrabSequence",
     "grab_split",
     "list_grab_sequences",
     "grab_subject_body",
     "read_grab_sequence",
-    "static_grasp_frames",
-    "motion_onset",
-    "motion_segment",
-    "grab_to_sequences",
-    "convert_grab",
 ]
 
 #: GRAB's capture rate, frames per second.
@@ -95,15 +72,12 @@ GRAB_SPLITS: dict[str, tuple[str, ...]] = {
     "test": ("mug", "camera", "binoculars", "apple", "toothpaste"),
     "validation": ("fryingpan", "toothbrush", "elephant", "hand"),
 }
-#: Contact labels (SMPL-X joint index + 1) of the right index, middle, pinky and ring joints.
-RIGHT_NON_THUMB_LABELS = tuple(range(41, 53))
-#: Contact labels of every left finger joint (thumb included).
-LEFT_FINGER_LABELS = tuple(range(26, 41))
 
 _TOP_KEYS = ("gender", "sbj_id", "obj_name", "body", "object", "contact")
 _BODY_PARAMS = ("transl", "global_orient", "body_pose", "left_hand_pose", "right_hand_pose")
-_LAYOUT = ("pass the GRAB folder as distributed (it holds grab/s1/*.npz and "
-           "tools/subject_meshes, tools/object_meshes)")
+LAYOUT_HINT = ("pass the GRAB folder as distributed (it holds grab/s1/*.npz and "
+               "tools/subject_meshes, tools/object_meshes)")
+"""How a GRAB root must look, for error messages."""
 
 
 @dataclass(eq=False)
@@ -171,12 +145,13 @@ def grab_split(object_name: str) -> str:
     return "train"
 
 
-def _check_root(grab_root: str | os.PathLike) -> Path:
+def check_root(grab_root: str | os.PathLike) -> Path:
+    """The GRAB root as a Path; FileNotFoundError when it lacks ``grab/`` or ``tools/``."""
     root = Path(grab_root).expanduser()
     missing = [d for d in ("grab", "tools") if not (root / d).is_dir()]
     if missing:
         raise FileNotFoundError(f"GRAB root {str(root)!r} has no "
-                                f"{' or '.join(d + '/' for d in missing)} folder; {_LAYOUT}.")
+                                f"{' or '.join(d + '/' for d in missing)} folder; {LAYOUT_HINT}.")
     return root
 
 
@@ -186,7 +161,7 @@ def list_grab_sequences(grab_root: str | os.PathLike) -> list[Path]:
     Raises:
         FileNotFoundError: the root lacks ``grab/`` or ``tools/``.
     """
-    root = _check_root(grab_root)
+    root = check_root(grab_root)
 
     def key(path: Path) -> tuple:
         digits = "".join(c for c in path.parent.name if c.isdigit())
@@ -200,7 +175,7 @@ def _scalar(value: Any) -> Any:
     return value.item() if value.ndim == 0 else value
 
 
-def _read_npz(path: Path, skip: tuple[str, ...] = ()) -> dict[str, Any]:
+def read_npz(path: Path, skip: tuple[str, ...] = ()) -> dict[str, Any]:
     """The top-level entries of a GRAB file (dicts unpickled), keys and params checked.
 
     Entries named in ``skip`` are not loaded (their presence is still checked).
@@ -239,7 +214,7 @@ def _read_npz(path: Path, skip: tuple[str, ...] = ()) -> dict[str, Any]:
     return data
 
 
-def _meshes(root: Path, path: Path, data: dict[str, Any]) -> tuple[Path, Path]:
+def sequence_meshes(root: Path, path: Path, data: dict[str, Any]) -> tuple[Path, Path]:
     """(subject mesh, object mesh) of a sequence's entries."""
     subject, gender, name = str(data["sbj_id"]), str(data["gender"]), str(data["obj_name"])
     subject_mesh = _mesh_path(root, data["body"]["vtemp"], f"tools/subject_meshes/{gender}",
@@ -350,12 +325,12 @@ def read_grab_sequence(
             missing (one line saying where to put it).
         ValueError: a malformed file (missing keys or parameters, wrong frame counts).
     """
-    root = _check_root(grab_root)
+    root = check_root(grab_root)
     path = Path(npz_path)
-    data = _read_npz(path)
+    data = read_npz(path)
     subject, gender = str(data["sbj_id"]), str(data["gender"])
     object_name = str(data["obj_name"])
-    subject_mesh, object_mesh = _meshes(root, path, data)
+    subject_mesh, object_mesh = sequence_meshes(root, path, data)
     if body is None:
         body = grab_subject_body(model_dir_or_file, subject_mesh, gender, dtype)
     params = data["body"]["params"]
@@ -401,207 +376,3 @@ def read_grab_sequence(
         object_mesh=object_mesh, subject_mesh=subject_mesh,
         support=_support(root, data.get("table")), body=body, flat_hand_mean=flat_hand_mean)
 
-
-def _hand_contacts(seq: GrabSequence) -> tuple[np.ndarray, np.ndarray]:
-    """(T,) bools: a right non-thumb finger touches the object; no left finger does."""
-    labels = seq.contact_object
-    right = np.isin(labels, RIGHT_NON_THUMB_LABELS).any(axis=1)
-    left = np.isin(labels, LEFT_FINGER_LABELS).any(axis=1)
-    return right, ~left
-
-
-def static_grasp_frames(
-    seq: GrabSequence, lift_min: float = 0.005, lift_max: float = 0.15, max_xy: float = 0.10
-) -> np.ndarray:
-    """Frames holding a static right-hand grasp, GOAL's GNet selection (module docstring).
-
-    Args:
-        seq: the sequence.
-        lift_min, lift_max: the object's origin must be this far above its frame-0 height
-            (strictly between), meters.
-        max_xy: and closer than this to its frame-0 x/y position, meters.
-    Returns:
-        (K,) int64 frame indices, increasing.
-    """
-    rise = seq.object_transl[:, 2] - seq.object_transl[0, 2]
-    drift = np.linalg.norm(seq.object_transl[:, :2] - seq.object_transl[0, :2], axis=1)
-    right, no_left = _hand_contacts(seq)
-    keep = (rise > lift_min) & (rise < lift_max) & (drift < max_xy) & right & no_left
-    return np.flatnonzero(keep).astype(np.int64)
-
-
-def motion_onset(
-    seq: GrabSequence, before: int | None = None,
-    joints: tuple[str, ...] = ("left_elbow", "right_elbow"), speed: float = 0.42, steps: int = 3,
-) -> int:
-    """First frame from which an elbow turns faster than ``speed`` for ``steps`` frame steps.
-
-    Args:
-        seq: the sequence.
-        before: search frames before this one only (default: all).
-        joints: SMPL-X joints whose local rotations are watched (any one suffices). The
-            official code watches ``body_pose[17]``, the left elbow; the right one reaches.
-        speed: angular speed threshold, rad/s (geodesic angle between consecutive frames
-            times the frame rate).
-        steps: consecutive frame steps that must all exceed it.
-    Returns:
-        The onset frame, or 0 when no watched joint moves that fast.
-    """
-    ids = [SMPLX_JOINT_NAMES.index(j) for j in joints]
-    rot = seq.rotations[:, ids].astype(np.float64)  # (T, n, 3, 3)
-    cos = (np.einsum("tnij,tnij->tn", rot[:-1], rot[1:]) - 1.0) / 2.0
-    fast = (np.arccos(np.clip(cos, -1.0, 1.0)) * seq.fps > speed).any(axis=1)  # step t -> t+1
-    limit = len(fast) if before is None else min(len(fast), before)
-    for t in range(max(0, limit - steps + 1)):
-        if fast[t:t + steps].all():
-            return t
-    return 0
-
-
-def motion_segment(seq: GrabSequence, rise: float = 0.004, **onset: Any) -> tuple[int, int] | None:
-    """GOAL's MNet segment: (onset, grasp frame), both included, at the sequence's rate.
-
-    The grasp frame is the first frame the object's origin is more than ``rise`` meters above
-    its frame-0 height; ``onset`` options go to :func:`motion_onset`.
-
-    Returns:
-        (start, end) frame indices, or None when the object never rises, the grasp frame
-        lacks a right non-thumb finger contact or has a left finger contact, or start >= end.
-    """
-    lifted = np.flatnonzero(seq.object_transl[:, 2] - seq.object_transl[0, 2] > rise)
-    if lifted.size == 0:
-        return None
-    end = int(lifted[0])
-    right, no_left = _hand_contacts(seq)
-    if not (right[end] and no_left[end]):
-        return None
-    start = motion_onset(seq, before=end, **onset)
-    return (start, end) if start < end else None
-
-
-def _sequence(seq: GrabSequence, frames: np.ndarray, fps: float, kind: str, contact_ids,
-              extra: dict[str, Any]) -> Sequence:
-    meta = {"source": "grab", "kind": kind, "subject": seq.subject, "gender": seq.gender,
-            "intent": seq.intent, "sequence": seq.name, "source_fps": seq.fps,
-            "source_frames": frames.tolist(), "subject_mesh": str(seq.subject_mesh),
-            "smplx_model": seq.body.model_path.name, "flat_hand_mean": seq.flat_hand_mean,
-            "licence": "derived from GRAB (non-commercial): do not redistribute", **extra}
-    return Sequence(
-        fps=fps, body_model="smplx", shape=seq.shape, rotations=seq.rotations[frames],
-        translation=seq.translation[frames], object_source=str(seq.object_mesh),
-        object_name=seq.object_name, object_pose=seq.object_pose[frames],
-        grasp_frame=len(frames) - 1, contact=seq.contact_body[frames][:, contact_ids] > 0,
-        support=seq.support, split=seq.split, meta=meta)
-
-
-def grab_to_sequences(
-    seq: GrabSequence, kind: Literal["gnet", "mnet"] = "gnet", body: SMPLXBody | None = None,
-    *, stride: int = 1, fps: float = 30.0,
-) -> list[Sequence]:
-    """Goalgrasp :class:`~goalgrasp.data.sequence.Sequence` objects from a GRAB sequence.
-
-    Args:
-        seq: the sequence (:func:`read_grab_sequence`).
-        kind: ``"gnet"``: one T = 1 sequence per :func:`static_grasp_frames` frame (every
-            ``stride``-th); ``"mnet"``: the :func:`motion_segment` at ``fps`` (at most one).
-        body: the body whose ``regions.right_hand`` orders ``contact`` (default ``seq.body``).
-        stride: keep every ``stride``-th selected GNet frame.
-        fps: MNet output rate; the source rate must be a multiple of it.
-    Returns:
-        The sequences (empty when nothing is selected); ``meta["source_frames"]`` holds the
-        source frame indices.
-    """
-    if kind not in ("gnet", "mnet"):
-        raise ValueError(f"kind must be 'gnet' or 'mnet', got {kind!r}.")
-    if isinstance(stride, bool) or not isinstance(stride, int) or stride < 1:
-        raise ValueError(f"stride must be a positive int, got {stride!r}.")
-    contact_ids = (body or seq.body).regions.right_hand.cpu().numpy()
-    if kind == "gnet":
-        return [_sequence(seq, np.array([t]), fps, kind, contact_ids, {})
-                for t in static_grasp_frames(seq)[::stride]]
-    step = seq.fps / fps
-    if not (fps > 0 and step >= 1 and math.isclose(step, round(step), abs_tol=1e-6)):
-        raise ValueError(f"cannot downsample {seq.fps:g} fps to {fps:g} fps: the source rate "
-                         "must be a whole multiple of fps (GRAB: 120 -> 30).")
-    segment = motion_segment(seq)
-    if segment is None:
-        return []
-    start, end = segment
-    frames = np.arange(end, start - 1, -round(step))[::-1]
-    return [_sequence(seq, frames, fps, kind, contact_ids, {"segment": [start, end]})]
-
-
-def convert_grab(
-    grab_root: str | os.PathLike,
-    model_path: str | os.PathLike | None,
-    out_dir: str | os.PathLike,
-    kind: Literal["gnet", "mnet"] = "gnet",
-    stride: int = 1,
-    progress: bool = True,
-    dtype: torch.dtype = torch.float32,
-) -> dict[str, Any]:
-    """Convert every GRAB sequence to ``out_dir/{split}/{subject}_{name}_{k}.npz`` files.
-
-    ``k`` is the source (120 fps) frame of a GNet grasp, or the first source frame kept in an
-    MNet segment. Every file is first checked for keys, meshes and a SMPL-X model (nothing is
-    written if one fails); then each GRAB sequence's files are written all or none (every file
-    atomically; on an error the files of the sequence being written are removed, those of
-    finished sequences stay whole).
-
-    Args:
-        grab_root: the GRAB folder; model_path: SMPL-X model file or folder (per gender).
-        out_dir: output folder (created); kind, stride: as :func:`grab_to_sequences`.
-        progress: show a tqdm bar; dtype: body dtype.
-    Returns:
-        Summary counts: ``sequences`` read, ``converted`` (with output), ``skipped`` (none
-        selected), ``files`` per split, ``frames`` written, and the settings.
-    """
-    from tqdm import tqdm
-
-    if kind not in ("gnet", "mnet"):
-        raise ValueError(f"kind must be 'gnet' or 'mnet', got {kind!r}.")
-    if isinstance(stride, bool) or not isinstance(stride, int) or stride < 1:
-        raise ValueError(f"stride must be a positive int, got {stride!r}.")
-    root = _check_root(grab_root)
-    paths = list_grab_sequences(root)
-    if not paths:
-        raise FileNotFoundError(f"no sequences under {root / 'grab'} (expected grab/s1/*.npz); "
-                                f"{_LAYOUT}.")
-    subjects = {}
-    for path in paths:  # fail before writing anything (the contact arrays are not loaded)
-        data = _read_npz(path, skip=("contact", "table", "lhand", "rhand"))
-        subject_mesh, _ = _meshes(root, path, data)
-        find_smplx_model(model_path, str(data["gender"]))
-        subjects[path] = (subject_mesh, str(data["gender"]))
-    out = Path(out_dir)
-    files = {"train": 0, "validation": 0, "test": 0}
-    summary: dict[str, Any] = {"sequences": len(paths), "converted": 0, "skipped": 0,
-                               "files": files, "frames": 0, "kind": kind, "stride": stride,
-                               "out": str(out)}
-    bodies: dict[tuple[Path, str], SMPLXBody] = {}
-    with tqdm(paths, desc=f"GRAB -> {kind}", unit="seq", disable=not progress) as bar:
-        for path in bar:
-            key = subjects[path]
-            if key not in bodies:
-                bodies[key] = grab_subject_body(model_path, *key, dtype=dtype)
-            seq = read_grab_sequence(path, root, model_path, body=bodies[key])
-            sequences = grab_to_sequences(seq, kind, stride=stride)
-            if not sequences:
-                summary["skipped"] += 1
-                continue
-            folder = out / seq.split
-            folder.mkdir(parents=True, exist_ok=True)
-            written: list[Path] = []
-            try:
-                for item in sequences:
-                    name = f"{seq.subject}_{seq.name}_{item.meta['source_frames'][0]}.npz"
-                    written.append(save_sequence(folder / name, item))
-            except BaseException:
-                for done in written:
-                    done.unlink(missing_ok=True)
-                raise
-            summary["converted"] += 1
-            files[seq.split] += len(written)
-            summary["frames"] += sum(item.num_frames for item in sequences)
-            bar.set_postfix(files=sum(files.values()))
-    return summary
