@@ -14,7 +14,6 @@ import trimesh
 
 from goalgrasp.evaluate.report import (
     build_summaries,
-    read_png,
     results_markdown,
     write_json,
     write_plots,
@@ -27,6 +26,7 @@ from goalgrasp.evaluate.scenarios import (
     make_scenarios,
 )
 from goalgrasp.evaluate.summary import band_of, summarise
+from goalgrasp.export import read_png
 
 BANDS = ((0.5, 1.5), (1.5, 3.0))
 
@@ -203,16 +203,6 @@ def test_markdown_json_and_plots_are_written(tmp_path):
     for name in files:
         root = ET.fromstring((tmp_path / name).read_text())
         assert root.tag.endswith("svg") and len(root) > 5
-
-
-def test_png_reader_reads_our_png_writer(tmp_path):
-    from goalgrasp.export import save_png
-
-    image = np.random.default_rng(0).integers(0, 256, (7, 5, 3), dtype=np.uint8)
-    assert np.array_equal(read_png(save_png(tmp_path / "x.png", image)), image)
-    (tmp_path / "y.png").write_bytes(b"nope")
-    with pytest.raises(ValueError, match="not a PNG"):
-        read_png(tmp_path / "y.png")
 
 
 # --- end to end ---------------------------------------------------------------------------------

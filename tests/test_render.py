@@ -4,14 +4,15 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import io
 import math
 import struct
-import zlib
 
 import numpy as np
 import pytest
 import torch
 import trimesh
+from PIL import Image
 
 from goalgrasp.export import (
     Camera,
@@ -23,6 +24,7 @@ from goalgrasp.export import (
     frame_points,
     image_grid,
     look_at_camera,
+    read_png,
     render,
     save_png,
 )
@@ -50,34 +52,10 @@ def covered(image: np.ndarray) -> np.ndarray:
 
 
 def decode_png(data: bytes) -> np.ndarray:
-    """A tiny PNG decoder for 8-bit, non-interlaced images with filters None/Sub/Up."""
+    """The pixels of PNG bytes as Pillow reads them: (H, W) grey, (H, W, 3) RGB or (H, W, 4)."""
     assert data[:8] == b"\x89PNG\r\n\x1a\n"
-    pos, idat, header = 8, b"", None
-    while pos < len(data):
-        (length,), kind = struct.unpack(">I", data[pos:pos + 4]), data[pos + 4:pos + 8]
-        body = data[pos + 8:pos + 8 + length]
-        assert struct.unpack(">I", data[pos + 8 + length:pos + 12 + length])[0] == zlib.crc32(
-            kind + body)
-        if kind == b"IHDR":
-            header = struct.unpack(">IIBBBBB", body)
-        elif kind == b"IDAT":
-            idat += body
-        pos += 12 + length
-    w, h, depth, ctype, _, _, interlace = header
-    assert depth == 8 and interlace == 0
-    c = {0: 1, 2: 3, 6: 4}[ctype]
-    raw = np.frombuffer(zlib.decompress(idat), np.uint8).reshape(h, 1 + w * c)
-    out = np.zeros((h, w * c), np.uint8)
-    for r in range(h):
-        f, line = raw[r, 0], raw[r, 1:].astype(np.int64)
-        if f == 1:  # Sub
-            line = np.cumsum(line.reshape(w, c), axis=0).reshape(-1)
-        elif f == 2 and r:  # Up
-            line = line + out[r - 1]
-        else:
-            assert f in (0, 2)
-        out[r] = line % 256
-    return out.reshape(h, w, c) if c > 1 else out.reshape(h, w)
+    with Image.open(io.BytesIO(data)) as picture:
+        return np.asarray(picture)
 
 
 # --- coverage and depth -------------------------------------------------------------------------
@@ -355,6 +333,28 @@ def test_png_rejects_floats_and_missing_folder(tmp_path):
 def test_rendered_png_round_trip(tmp_path):
     image = render([triangle(0.0, RED)], front_camera(), ground=Ground())
     assert np.array_equal(decode_png(save_png(tmp_path / "r.png", image).read_bytes()), image)
+
+
+def test_png_bytes_are_reproducible_and_read_back_as_rgb(tmp_path):
+    rng = np.random.default_rng(2)
+    image = rng.integers(0, 256, size=(9, 11, 4), dtype=np.uint8)
+    assert encode_png(image) == encode_png(image.copy())  # no time or text chunks
+    flat = np.zeros((64, 64, 3), np.uint8)
+    assert len(encode_png(flat, compress_level=0)) > len(encode_png(flat, compress_level=9))
+    np.testing.assert_array_equal(read_png(save_png(tmp_path / "a.png", image)), image[..., :3])
+    grey = image[..., 0]
+    np.testing.assert_array_equal(read_png(save_png(tmp_path / "g.png", grey)),
+                                  np.repeat(grey[..., None], 3, axis=2))
+    rgb = image[..., :3]
+    np.testing.assert_array_equal(read_png(save_png(tmp_path / "c.png", rgb)), rgb)
+    (tmp_path / "y.png").write_bytes(b"nope")
+    with pytest.raises(ValueError, match="not a PNG"):
+        read_png(tmp_path / "y.png")
+    Image.fromarray(rgb).save(tmp_path / "j.jpg")
+    with pytest.raises(ValueError, match=r"not a PNG file \(Pillow reads it as JPEG\)"):
+        read_png(tmp_path / "j.jpg")
+    with pytest.raises(ValueError, match="compress_level must be in 0..9, got 10"):
+        encode_png(rgb, compress_level=10)
 
 
 def test_image_grid_layout():

@@ -17,8 +17,6 @@ from __future__ import annotations
 
 import json
 import math
-import struct
-import zlib
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +32,6 @@ __all__ = [
     "PAPER",
     "build_summaries",
     "grasp_thumbnail",
-    "read_png",
     "results_markdown",
     "write_grasp_grid",
     "write_json",
@@ -323,37 +320,10 @@ def grasp_thumbnail(motion: Any, size: int = 160, holds: bool | None = None) -> 
     return image
 
 
-def read_png(path: Path) -> np.ndarray:
-    """(H, W, 3) uint8 of an RGB PNG written by ``goalgrasp.export.png`` (8-bit, filter types
-    None or Sub only; anything else raises ValueError)."""
-    data = Path(path).read_bytes()
-    if data[:8] != b"\x89PNG\r\n\x1a\n":
-        raise ValueError(f"{path}: not a PNG file.")
-    pos, idat, header = 8, [], None
-    while pos < len(data):
-        (length,) = struct.unpack(">I", data[pos:pos + 4])
-        kind, body = data[pos + 4:pos + 8], data[pos + 8:pos + 8 + length]
-        if kind == b"IHDR":
-            header = struct.unpack(">IIBBBBB", body)
-        elif kind == b"IDAT":
-            idat.append(body)
-        pos += 12 + length
-    if header is None or header[2] != 8 or header[3] != 2 or header[6] != 0:
-        raise ValueError(f"{path}: only 8-bit RGB non-interlaced PNGs are read here.")
-    w, h = header[0], header[1]
-    raw = np.frombuffer(zlib.decompress(b"".join(idat)), dtype=np.uint8).reshape(h, 1 + 3 * w)
-    if not np.isin(raw[:, 0], (0, 1)).all():
-        raise ValueError(f"{path}: PNG filter types other than None/Sub are not read here.")
-    px = raw[:, 1:].reshape(h, w, 3).astype(np.uint16)
-    sub = raw[:, 0] == 1
-    px[sub] = np.cumsum(px[sub], axis=1) % 256  # undo Sub: running sum along the row, mod 256
-    return px.astype(np.uint8)
-
-
 def write_grasp_grid(path: Path, thumbnails: list[Path], cols: int = 6) -> int:
     """Tile the thumbnail PNGs (in order) into one PNG at ``path``; returns how many were
     tiled (missing or unreadable files are left out)."""
-    from goalgrasp.export import image_grid, save_png
+    from goalgrasp.export import image_grid, read_png, save_png
 
     images = []
     for p in thumbnails:

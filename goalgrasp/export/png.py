@@ -1,21 +1,21 @@
-"""PNG writing (standard library only: zlib + struct) and multi-view picture assembly.
+"""PNG writing and reading (Pillow) and multi-view picture assembly.
 
-Images are (H, W, 3) RGB, (H, W, 4) RGBA or (H, W) grey uint8 arrays, row 0 at the top.
+Images are (H, W, 3) RGB, (H, W, 4) RGBA or (H, W) grey uint8 arrays, row 0 at the top. The
+bytes written depend only on the pixels and ``compress_level`` (no time or text chunks).
 """
 
 from __future__ import annotations
 
-import struct
-import zlib
+import io
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["save_png", "encode_png", "image_grid"]
+__all__ = ["save_png", "encode_png", "read_png", "image_grid"]
 
-_COLOR_TYPE = {1: 0, 3: 2, 4: 6}  # channels -> PNG colour type (grey, RGB, RGBA)
+_MODES = {1: "L", 3: "RGB", 4: "RGBA"}  # channels -> Pillow mode (grey, RGB, RGBA)
 
 
 def _check_image(name: str, image: Any) -> np.ndarray:
@@ -25,28 +25,26 @@ def _check_image(name: str, image: Any) -> np.ndarray:
                          "(img * 255).round().astype(np.uint8).")
     if a.ndim == 2:
         a = a[:, :, None]
-    if a.ndim != 3 or a.shape[2] not in _COLOR_TYPE or a.shape[0] < 1 or a.shape[1] < 1:
+    if a.ndim != 3 or a.shape[2] not in _MODES or a.shape[0] < 1 or a.shape[1] < 1:
         raise ValueError(f"{name} must have shape (H, W), (H, W, 3) or (H, W, 4), got {a.shape}.")
     return a
 
 
-def _chunk(kind: bytes, data: bytes) -> bytes:
-    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
-
-
 def encode_png(image: Any, compress_level: int = 6) -> bytes:
-    """Encode ``image`` (H, W[, C]) uint8 as PNG bytes (8 bits per channel, Sub filter)."""
+    """Encode ``image`` (H, W[, C]) uint8 as PNG bytes (8 bits per channel).
+
+    ``compress_level`` is zlib's 0 (fastest) to 9 (smallest).
+    """
+    from PIL import Image
+
     a = _check_image("image", image)
-    h, w, c = a.shape
-    # Sub filter (type 1): each byte minus the same channel of the pixel to its left, mod 256.
-    sub = a.copy()
-    sub[:, 1:] -= a[:, :-1]
-    raw = np.empty((h, 1 + w * c), dtype=np.uint8)
-    raw[:, 0] = 1
-    raw[:, 1:] = sub.reshape(h, w * c)
-    header = struct.pack(">IIBBBBB", w, h, 8, _COLOR_TYPE[c], 0, 0, 0)
-    return (b"\x89PNG\r\n\x1a\n" + _chunk(b"IHDR", header)
-            + _chunk(b"IDAT", zlib.compress(raw.tobytes(), compress_level)) + _chunk(b"IEND", b""))
+    if not 0 <= compress_level <= 9:
+        raise ValueError(f"compress_level must be in 0..9, got {compress_level}.")
+    c = a.shape[2]
+    picture = Image.fromarray(np.ascontiguousarray(a[:, :, 0] if c == 1 else a), _MODES[c])
+    buffer = io.BytesIO()
+    picture.save(buffer, format="PNG", compress_level=compress_level)
+    return buffer.getvalue()
 
 
 def save_png(path: str | Path, image: Any, compress_level: int = 6) -> Path:
@@ -60,6 +58,21 @@ def save_png(path: str | Path, image: Any, compress_level: int = 6) -> Path:
                          f"{path.name}.")
     path.write_bytes(encode_png(image, compress_level))
     return path
+
+
+def read_png(path: str | Path) -> np.ndarray:
+    """(H, W, 3) uint8 RGB pixels of the PNG at ``path`` (grey is repeated into the three
+    channels, an alpha channel is dropped); ValueError when the file is no PNG."""
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with Image.open(path) as picture:
+            if picture.format != "PNG":
+                raise ValueError(f"{path}: not a PNG file (Pillow reads it as "
+                                 f"{picture.format}).")
+            return np.asarray(picture.convert("RGB"), dtype=np.uint8)
+    except UnidentifiedImageError:
+        raise ValueError(f"{path}: not a PNG file.") from None
 
 
 def image_grid(images: Sequence[Any], cols: int, pad: int = 0,
