@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import subprocess
+import sys
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -26,6 +28,7 @@ from goalgrasp.evaluate.scenarios import (
     make_scenarios,
 )
 from goalgrasp.evaluate.summary import band_of, summarise
+from goalgrasp.evaluate.svg import Series, chart_svg, histogram_svg
 from goalgrasp.export import read_png
 
 BANDS = ((0.5, 1.5), (1.5, 3.0))
@@ -200,9 +203,35 @@ def test_markdown_json_and_plots_are_written(tmp_path):
         write_json(tmp_path / "bad.json", {"x": float("nan")})
     files = write_plots(tmp_path, rows, BANDS)
     assert len(files) == 4
-    for name in files:
+    titles = ("Grasp success vs start distance", "Foot sliding vs start distance",
+              "Hand penetration at the grasp frame", "Head orientation error")
+    for name, title in zip(files, titles, strict=True):
         root = ET.fromstring((tmp_path / name).read_text())
-        assert root.tag.endswith("svg") and len(root) > 5
+        assert root.tag.endswith("svg") and root.get("width") == "480pt"  # 640 px
+        assert title in "".join(root.itertext())
+        assert len(list(root.iter())) > 50
+
+
+def test_svg_charts_are_reproducible_and_need_no_pyplot():
+    series = [Series("a", [0.0, 1.0, 2.0], [1.0, np.nan, 3.0]),
+              Series("b", [0.5], [2.0], "points", opacity=0.5), Series("empty", [], [], "bars")]
+    one = chart_svg(series, "A <chart>", "x (m)", "y (%)", hlines=[(2.5, "paper")])
+    assert one == chart_svg(series, "A <chart>", "x (m)", "y (%)", hlines=[(2.5, "paper")])
+    assert "A &lt;chart&gt;" in one and "<dc:date>" not in one
+    legend = "".join(ET.fromstring(one).itertext())
+    assert all(label in legend for label in ("a", "b", "empty", "paper"))
+    hist = histogram_svg({"g": [0.1, 0.2, float("inf")], "none": []}, "H", "mm", bins=4)
+    assert "g (n=2)" in hist and "none (n=0)" in hist
+    with pytest.raises(ValueError, match="x and y must have the same length"):
+        chart_svg([Series("bad", [0.0], [1.0, 2.0])], "t", "x", "y")
+    with pytest.raises(ValueError, match="size must leave room"):
+        chart_svg(series, "t", "x", "y", size=(200, 400))
+    # Drawing a chart never imports pyplot, and importing goalgrasp not even matplotlib.
+    assert "matplotlib.pyplot" not in sys.modules
+    code = "import sys, goalgrasp, goalgrasp.evaluate; print('matplotlib' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.split()[-1] == "False"
 
 
 # --- end to end ---------------------------------------------------------------------------------

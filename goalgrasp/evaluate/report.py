@@ -6,7 +6,7 @@
 - :func:`results_markdown`: the results tables (one per band, then all distances, the gait
   table measured by the same code on every source);
 - :func:`write_plots`: success rate and foot sliding against the start distance, hand
-  penetration and head-error histograms (SVG, no plotting library);
+  penetration and head-error histograms (SVG, drawn with matplotlib);
 - :func:`grasp_thumbnail` / :func:`write_grasp_grid`: one small render of each final grasp
   (whole body and a hand close-up, framed green when the grasp holds, red when not), tiled.
 

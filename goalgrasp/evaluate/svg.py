@@ -1,24 +1,31 @@
-"""Small SVG charts written as text (no plotting library): lines, points, bars, histograms.
+"""Small SVG charts drawn with matplotlib: lines, points, bars, histograms.
 
 Every function returns the SVG document as a string; write it with ``Path.write_text``.
-Non-finite values are dropped from the data before drawing.
+Non-finite values are dropped from the data before drawing. The bytes are reproducible: the
+SVG's ids come from a fixed ``svg.hashsalt``, no date is written, and text stays text
+(``svg.fonttype`` "none"), so the same data give the same file on any machine with the same
+matplotlib. matplotlib is imported only when a chart is drawn (``import goalgrasp`` does not
+load it); the figure is rendered by matplotlib's SVG canvas, without pyplot's global state.
 """
 
 from __future__ import annotations
 
-import math
+import io
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from html import escape
 from typing import Literal
 
 import numpy as np
 
-__all__ = ["PALETTE", "Series", "chart_svg", "histogram_svg", "nice_ticks"]
+__all__ = ["PALETTE", "Series", "chart_svg", "histogram_svg"]
 
 PALETTE = ("#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#17becf")
 _LINE_COLORS = ("#444444", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf")
-_FONT = 'font-family="sans-serif" font-size="12"'
+_STYLE = {"svg.hashsalt": "goalgrasp", "svg.fonttype": "none", "font.family": "sans-serif",
+          "font.size": 9.0, "axes.titlesize": 10.0, "axes.titleweight": "bold"}
+_DASH = (0, (6, 4))
+# Margins around the plot area, pixels: left, right (room for the legend), top, bottom.
+_MARGINS = (64, 170, 34, 48)
 
 
 @dataclass
@@ -35,21 +42,6 @@ class Series:
     opacity: float = field(default=1.0)
 
 
-def nice_ticks(lo: float, hi: float, count: int = 5) -> list[float]:
-    """About ``count`` round tick values covering [lo, hi] (steps of 1, 2 or 5 x 10^k)."""
-    if not (math.isfinite(lo) and math.isfinite(hi)) or hi <= lo:
-        return [lo]
-    raw = (hi - lo) / max(1, count)
-    mag = 10.0 ** math.floor(math.log10(raw))
-    step = next(m * mag for m in (1, 2, 5, 10) if m * mag >= raw)
-    first = math.ceil(lo / step - 1e-9) * step
-    return [round(first + i * step, 10) for i in range(int((hi - first) / step + 1e-9) + 1)]
-
-
-def _fmt(v: float) -> str:
-    return f"{v:.4g}"
-
-
 def _finite_pairs(s: Series) -> tuple[np.ndarray, np.ndarray]:
     x = np.asarray(s.x, dtype=np.float64).reshape(-1)
     y = np.asarray(s.y, dtype=np.float64).reshape(-1)
@@ -58,6 +50,26 @@ def _finite_pairs(s: Series) -> tuple[np.ndarray, np.ndarray]:
                          f"{x.shape[0]} and {y.shape[0]}.")
     keep = np.isfinite(x) & np.isfinite(y)
     return x[keep], y[keep]
+
+
+def _limits(data: list[tuple[Series, np.ndarray, np.ndarray]], hlines: Sequence[tuple[float, str]],
+            xlim: tuple[float, float] | None, ylim: tuple[float, float] | None
+            ) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Axis ranges: the data's (bars' widths and the reference lines included; y from 0 when
+    all data are non-negative, 5 % headroom) unless given."""
+    xs = np.concatenate([np.concatenate([x - s.width / 2, x + s.width / 2]) for s, x, _ in data]
+                        + [np.zeros(0)])
+    ys = np.concatenate([y for _, _, y in data] + [np.array([v for v, _ in hlines], float)])
+    if xlim is None:
+        xlim = (float(xs.min()), float(xs.max())) if len(xs) else (0.0, 1.0)
+    if ylim is None:
+        lo = float(ys.min()) if len(ys) else 0.0
+        hi = float(ys.max()) if len(ys) else 1.0
+        lo = 0.0 if lo >= 0 else lo
+        ylim = (lo, hi + 0.05 * (hi - lo) if hi > lo else lo + 1.0)
+    if xlim[1] <= xlim[0]:
+        xlim = (xlim[0] - 0.5, xlim[0] + 0.5)
+    return xlim, ylim
 
 
 def chart_svg(series: Sequence[Series], title: str, xlabel: str, ylabel: str, *,
@@ -74,86 +86,57 @@ def chart_svg(series: Sequence[Series], title: str, xlabel: str, ylabel: str, *,
             all data are non-negative).
         size: (width, height) in pixels.
     """
+    import matplotlib
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
     w, h = size
-    left, right, top, bottom = 64, 170, 34, 48
+    if w <= sum(_MARGINS[:2]) or h <= sum(_MARGINS[2:]):
+        raise ValueError(f"size must leave room for the plot beside the margins, at least "
+                         f"({sum(_MARGINS[:2]) + 1}, {sum(_MARGINS[2:]) + 1}) pixels, got {size}.")
     data = [(s, *_finite_pairs(s)) for s in series]
-    xs = np.concatenate([np.concatenate([x - s.width / 2, x + s.width / 2]) for s, x, _ in data]
-                        + [np.zeros(0)])
-    ys = np.concatenate([y for _, _, y in data] + [np.array([v for v, _ in hlines], float)])
-    if xlim is None:
-        xlim = (float(xs.min()), float(xs.max())) if len(xs) else (0.0, 1.0)
-    if ylim is None:
-        lo = float(ys.min()) if len(ys) else 0.0
-        hi = float(ys.max()) if len(ys) else 1.0
-        lo = 0.0 if lo >= 0 else lo
-        ylim = (lo, hi + 0.05 * (hi - lo) if hi > lo else lo + 1.0)
-    if xlim[1] <= xlim[0]:
-        xlim = (xlim[0] - 0.5, xlim[0] + 0.5)
-    pw, ph = w - left - right, h - top - bottom
-
-    def px(x: float) -> float:
-        return left + (x - xlim[0]) / (xlim[1] - xlim[0]) * pw
-
-    def py(y: float) -> float:
-        return top + ph - (y - ylim[0]) / (ylim[1] - ylim[0]) * ph
-
-    out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" '
-           f'viewBox="0 0 {w} {h}">', f'<rect width="{w}" height="{h}" fill="white"/>',
-           f'<text x="{w / 2:.1f}" y="20" text-anchor="middle" {_FONT} font-weight="bold">'
-           f'{escape(title)}</text>']
-    for t in nice_ticks(*ylim):
-        out.append(f'<line x1="{left}" x2="{left + pw}" y1="{py(t):.1f}" y2="{py(t):.1f}" '
-                   'stroke="#e6e6e6"/>')
-        out.append(f'<text x="{left - 6}" y="{py(t) + 4:.1f}" text-anchor="end" {_FONT}>'
-                   f'{_fmt(t)}</text>')
-    for t in nice_ticks(*xlim):
-        out.append(f'<line x1="{px(t):.1f}" x2="{px(t):.1f}" y1="{top + ph}" '
-                   f'y2="{top + ph + 4}" stroke="black"/>')
-        out.append(f'<text x="{px(t):.1f}" y="{top + ph + 17}" text-anchor="middle" {_FONT}>'
-                   f'{_fmt(t)}</text>')
-    out.append(f'<rect x="{left}" y="{top}" width="{pw}" height="{ph}" fill="none" '
-               'stroke="black"/>')
-    out.append(f'<text x="{left + pw / 2:.1f}" y="{h - 10}" text-anchor="middle" {_FONT}>'
-               f'{escape(xlabel)}</text>')
-    out.append(f'<text x="14" y="{top + ph / 2:.1f}" text-anchor="middle" {_FONT} '
-               f'transform="rotate(-90 14 {top + ph / 2:.1f})">{escape(ylabel)}</text>')
-    legend = []
-    for i, (s, x, y) in enumerate(data):
-        color = s.color or PALETTE[i % len(PALETTE)]
-        legend.append((s.name, color, s.kind))
-        if s.kind == "bars":
-            for xi, yi in zip(x, y, strict=True):
-                x0, x1 = px(xi - s.width / 2), px(xi + s.width / 2)
-                y0, y1 = py(max(yi, ylim[0])), py(ylim[0] if ylim[0] > 0 else 0.0)
-                out.append(f'<rect x="{x0:.1f}" y="{min(y0, y1):.1f}" width="{x1 - x0:.1f}" '
-                           f'height="{abs(y1 - y0):.1f}" fill="{color}" '
-                           f'fill-opacity="{s.opacity:.2f}"/>')
-        elif s.kind == "points":
-            for xi, yi in zip(x, y, strict=True):
-                out.append(f'<circle cx="{px(xi):.1f}" cy="{py(yi):.1f}" r="2.5" '
-                           f'fill="{color}" fill-opacity="{s.opacity:.2f}"/>')
-        elif len(x):
-            pts = " ".join(f"{px(a):.1f},{py(b):.1f}" for a, b in zip(x, y, strict=True))
-            out.append(f'<polyline points="{pts}" fill="none" stroke="{color}" '
-                       'stroke-width="2"/>')
-            out += [f'<circle cx="{px(a):.1f}" cy="{py(b):.1f}" r="3" fill="{color}"/>'
-                    for a, b in zip(x, y, strict=True)]
-    for j, (v, label) in enumerate(hlines):
-        color = _LINE_COLORS[j % len(_LINE_COLORS)]
-        out.append(f'<line x1="{left}" x2="{left + pw}" y1="{py(v):.1f}" y2="{py(v):.1f}" '
-                   f'stroke="{color}" stroke-dasharray="6,4"/>')
-        legend.append((label, color, "dash"))
-    for i, (name, color, kind) in enumerate(legend):
-        y = top + 8 + 18 * i
-        x = left + pw + 12
-        if kind == "dash":
-            out.append(f'<line x1="{x}" x2="{x + 16}" y1="{y}" y2="{y}" stroke="{color}" '
-                       'stroke-dasharray="6,4"/>')
-        else:
-            out.append(f'<rect x="{x}" y="{y - 5}" width="16" height="10" fill="{color}"/>')
-        out.append(f'<text x="{x + 22}" y="{y + 4}" {_FONT}>{escape(name)}</text>')
-    out.append("</svg>")
-    return "\n".join(out) + "\n"
+    xlim, ylim = _limits(data, hlines, xlim, ylim)
+    left, right, top, bottom = _MARGINS
+    with matplotlib.rc_context(_STYLE):
+        fig = Figure(figsize=(w / 96.0, h / 96.0), dpi=96)  # SVG pt = 0.75 px: w x h pixels
+        fig.subplots_adjust(left=left / w, right=1 - right / w, top=1 - top / h,
+                            bottom=bottom / h)
+        ax = fig.add_subplot()
+        handles = []
+        for i, (s, x, y) in enumerate(data):
+            color = s.color or PALETTE[i % len(PALETTE)]
+            if s.kind == "bars":
+                if len(x):
+                    base = ylim[0] if ylim[0] > 0 else 0.0
+                    ax.bar(x, y - base, width=s.width, bottom=base, color=color,
+                           alpha=s.opacity, linewidth=0)
+                handles.append(Patch(facecolor=color, alpha=s.opacity, label=s.name))
+            elif s.kind == "points":
+                ax.scatter(x, y, s=20, color=color, alpha=s.opacity, linewidths=0)
+                handles.append(Line2D([], [], color=color, marker="o", linestyle="none",
+                                      alpha=s.opacity, label=s.name))
+            else:
+                ax.plot(x, y, color=color, linewidth=2, marker="o", markersize=5)
+                handles.append(Line2D([], [], color=color, linewidth=2, marker="o",
+                                      label=s.name))
+        for j, (v, label) in enumerate(hlines):
+            color = _LINE_COLORS[j % len(_LINE_COLORS)]
+            ax.axhline(v, color=color, linestyle=_DASH, linewidth=1)
+            handles.append(Line2D([], [], color=color, linestyle=_DASH, label=label))
+        ax.set_xlim(*xlim)
+        ax.set_ylim(*ylim)
+        ax.set_title(title)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.grid(True, axis="y", color="#e6e6e6")
+        ax.set_axisbelow(True)
+        if handles:
+            ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0),
+                      frameon=False, borderaxespad=0.0, fontsize=8.0, handlelength=1.6)
+        out = io.StringIO()
+        fig.savefig(out, format="svg", metadata={"Date": None})
+    return out.getvalue()
 
 
 def histogram_svg(groups: dict[str, Sequence[float]], title: str, xlabel: str, *,
