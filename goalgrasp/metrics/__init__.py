@@ -1,5 +1,5 @@
-"""Metrics: the shared definitions (DESIGN §9) used by refinement, the corpus, evaluation,
-benchmarks and tests alike, computed from plain arrays (vertices, joint positions, fps).
+"""Metrics: the one set of definitions (DESIGN §9) that the corpus gates, the evaluation, the
+benchmarks and the tests share, computed from plain arrays (vertices, joint positions, fps).
 
 Conventions: world +z up, ground z = 0, meters in, 30 fps (DESIGN §2). Units out are in each
 function's name or docstring: percent for foot sliding, mm for penetration depth, cm for vertex,
