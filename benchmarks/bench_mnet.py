@@ -33,9 +33,15 @@ from goalgrasp.data.mnet_set import (
     window_inputs,
 )
 from goalgrasp.models.mnet import MNetConfig
-from goalgrasp.objects import BPSBasis, ObjectSurface, builtin_object, place_object
+from goalgrasp.objects import (
+    BPSBasis,
+    ObjectSurface,
+    PosedSurfaces,
+    builtin_object,
+    place_object,
+)
 from goalgrasp.refine.mnet_refine import refine_motions
-from goalgrasp.rollout import MotionModel, RolloutConfig, object_distances, rollout
+from goalgrasp.rollout import MotionModel, RolloutConfig, rollout
 from goalgrasp.train.mnet import build_mnet
 
 
@@ -82,7 +88,7 @@ def step_stages(model: MotionModel, start_r, start_t, shape, goal, surfaces, pos
         times["skinning"] = time.perf_counter() - clock
         clock = time.perf_counter()
         hand = new_v.reshape(len(shape), frames, -1, 3)[:, :, model.hand]
-        object_distances(hand.flatten(1, 2), surfaces, poses)
+        PosedSurfaces(surfaces, poses).signed_distance(hand.flatten(1, 2))
         times["object query (all new frames)"] = time.perf_counter() - clock
     return times
 

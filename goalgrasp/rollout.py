@@ -40,11 +40,11 @@ from goalgrasp.data.mnet_set import (
     window_inputs,
 )
 from goalgrasp.models.mnet import MNet, MNetConfig
-from goalgrasp.objects import BPSBasis, ObjectSurface
+from goalgrasp.objects import BPSBasis, ObjectSurface, PosedSurfaces
 from goalgrasp.train.checkpoint import load_trained
 
 __all__ = ["DEFAULT_MNET_WEIGHTS", "STOP_REASONS", "MotionModel", "RolloutConfig", "RolloutResult",
-           "object_distances", "predict_frames", "rollout"]
+           "predict_frames", "rollout"]
 
 #: Why a roll-out stopped (:attr:`RolloutResult.stop_reason`).
 STOP_REASONS = ("reached", "cap", "gave_up")
@@ -152,23 +152,6 @@ class RolloutResult:
     stop_reason: list[str]
 
 
-def object_distances(points: torch.Tensor, surfaces: Sequence[ObjectSurface],
-                     object_poses: torch.Tensor) -> torch.Tensor:
-    """(B, P) signed distances (meters, negative inside) of world ``points`` (B, P, 3) to each
-    motion's object: canonical ``surfaces[b]`` placed by ``object_poses[b]`` (4, 4)."""
-    out = points.new_empty(points.shape[:2])
-    groups: dict[int, list[int]] = {}
-    for i, s in enumerate(surfaces):
-        groups.setdefault(id(s), []).append(i)
-    for rows in groups.values():
-        sel = torch.tensor(rows, device=points.device)
-        pose = object_poses[sel].to(points)
-        local = (points[sel] - pose[:, None, :3, 3]) @ pose[:, :3, :3]
-        surface = surfaces[rows[0]]
-        out[sel] = surface.signed_distance(local.to(surface.dtype)).to(points.dtype)
-    return out
-
-
 @torch.no_grad()
 def rollout(
     model: MotionModel,
@@ -208,6 +191,7 @@ def rollout(
             raise ValueError(f"pass one surface per motion ({batch}) and their object_poses "
                              f"(B, 4, 4); got {len(surfaces)} surfaces.")
         check_shape("object_poses", object_poses, (batch, 4, 4))
+    posed = None if surfaces is None else PosedSurfaces(surfaces, object_poses)
     cap = max(2, int(round(cfg.max_seconds * feats.fps)) + 1)
     frames = net.config.future_frames
     size = cap + frames
@@ -221,8 +205,8 @@ def rollout(
     hand = model.hand.to(dev)
     goal_d = torch.zeros(batch, size, device=dev)
     obj_d = torch.full((batch, size), math.nan, device=dev)
-    goal_d[:, :1], obj_d[:, :1] = _distances(verts[:, :1, hand], goal.hand, surfaces,
-                                             object_poses, cfg.goal_distance)
+    goal_d[:, :1], obj_d[:, :1] = _distances(verts[:, :1, hand], goal.hand, posed,
+                                             cfg.goal_distance)
     lengths = torch.ones(batch, dtype=torch.long, device=dev)
     reached = torch.zeros(batch, dtype=torch.bool, device=dev)
     steps = torch.zeros(batch, dtype=torch.long, device=dev)
@@ -248,10 +232,8 @@ def rollout(
         new_v = body.pose(repeat_rest(rest, frames, idx), new_rot.flatten(0, 1).to(body.dtype),
                           new_trans.flatten(0, 1).to(body.dtype)).vertices.float()
         new_v = new_v.reshape(len(idx), frames, -1, 3)
-        sub = None if surfaces is None else [surfaces[int(i)] for i in idx]
-        gd, od = _distances(new_v[:, :, hand], goal.hand[idx], sub,
-                            None if object_poses is None else object_poses[idx],
-                            cfg.goal_distance)
+        gd, od = _distances(new_v[:, :, hand], goal.hand[idx],
+                            None if posed is None else posed[idx], cfg.goal_distance)
         at = now[:, None] + ahead
         rot[rows, at], trans[rows, at], verts[rows, at] = new_rot, new_trans, new_v
         goal_d[rows, at], obj_d[rows, at] = gd, od
@@ -361,19 +343,19 @@ def predict_frames(
             torch.cat(out_v, 1)[:, :frames])
 
 
-def _distances(hand: torch.Tensor, goal_hand: torch.Tensor, surfaces, object_poses,
+def _distances(hand: torch.Tensor, goal_hand: torch.Tensor, posed: PosedSurfaces | None,
                within: float) -> tuple[torch.Tensor, torch.Tensor]:
     """(B, F) mean hand-to-goal distance of hand vertices (B, F, H, 3), and their smallest
     signed distance to the object, measured (it is the costly query) only for the frames whose
-    goal distance is below ``within`` (NaN elsewhere, and without surfaces)."""
+    goal distance is below ``within`` (NaN elsewhere, and without ``posed``, the B objects)."""
     gd = (hand - goal_hand[:, None]).norm(dim=-1).mean(-1)
     od = torch.full_like(gd, math.nan)
     near = gd < within
-    if surfaces is None or not bool(near.any()):
+    if posed is None or not bool(near.any()):
         return gd, od
     for b in torch.nonzero(near.any(1)).reshape(-1).tolist():
         cols = torch.nonzero(near[b]).reshape(-1)
         pts = hand[b, cols].reshape(1, -1, 3)
-        sd = object_distances(pts, [surfaces[b]], object_poses[b:b + 1])
+        sd = posed[b].signed_distance(pts)
         od[b, cols] = sd.reshape(len(cols), -1).min(-1).values
     return gd, od

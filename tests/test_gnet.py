@@ -33,8 +33,8 @@ from goalgrasp.data.gnet_set import (
 from goalgrasp.goal_grasp import GoalGraspModel
 from goalgrasp.models import GNet, GNetConfig, ResBlock, rot6d_to_rotmat, rotmat_to_6d
 from goalgrasp.objects import BPSBasis, ObjectSurface, builtin_object, place_object
-from goalgrasp.objects.sdf_grid import SDFGrid
-from goalgrasp.refine import GNetRefineConfig, grid_offsets, refine_grasps
+from goalgrasp.objects.sdf_grid import SDFGrid, grid_offsets
+from goalgrasp.refine import GNetRefineConfig, refine_grasps
 from goalgrasp.train import TrainConfig, export_weights, load_checkpoint, save_checkpoint
 from goalgrasp.train.gnet import GNetLossConfig, GNetTask, GNetTrainConfig, train_gnet
 from tests.conftest import assert_close
@@ -333,7 +333,7 @@ def test_refinement_improves_the_offsets_term(anny_body):
     v_bad = body(bad, trans + 0.01, shape, r.right_hand_sample).vertices[0]
     v_ref = body(res.rotations, res.translation, shape, r.right_hand_sample).vertices[0]
     assert (v_ref - hand).norm(dim=-1).mean() < 0.5 * (v_bad - hand).norm(dim=-1).mean()
-    with pytest.raises(ValueError, match="one surface or one per grasp"):
+    with pytest.raises(ValueError, match="one surface or one per pose"):
         refine_grasps(body, bad, trans, shape, target, head, [surface] * 2, pose)
 
 

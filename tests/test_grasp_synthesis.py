@@ -5,8 +5,15 @@ import numpy as np
 import pytest
 import torch
 
-from goalgrasp.objects import ObjectSurface, builtin_object, make_object, place_object
-from goalgrasp.objects.sdf_grid import PlacedSDF, SDFGrid, box_signed_distance
+from goalgrasp.objects import (
+    ObjectSurface,
+    PosedSurfaces,
+    SDFGrid,
+    builtin_object,
+    make_object,
+    place_object,
+)
+from goalgrasp.objects.sdf_grid import box_signed_distance
 from goalgrasp.synth.grasp_search import GraspSearchConfig, GraspSearchError, search_hand_grasps
 from goalgrasp.synth.grasps import GraspSynthConfig, ObjectCache, synthesize_scene
 from goalgrasp.synth.hand import RightHand
@@ -26,7 +33,7 @@ def hand(anny_body):
 
 def _placed(name, x=0.12):
     placed = place_object(builtin_object(name), (x, 0.0, 0.8), 0.0)
-    return placed, PlacedSDF(SDFGrid.from_object(placed.object), placed.pose)
+    return placed, PosedSurfaces(SDFGrid.from_object(placed.object), placed.pose)
 
 
 @pytest.mark.parametrize("name", ["cylinder", "box"])
@@ -66,7 +73,7 @@ def test_object_too_large_for_one_hand(hand):
     big.apply_translation((0, 0, 0.2))
     obj = make_object(big.vertices, big.faces, name="crate")
     placed = place_object(obj, (0.25, 0.0, 0.8), 0.0)
-    sdf = PlacedSDF(SDFGrid.from_object(obj), placed.pose)
+    sdf = PosedSurfaces(SDFGrid.from_object(obj), placed.pose)
     with pytest.raises(GraspSearchError, match="too large to grasp with one hand"):
         search_hand_grasps(hand, placed, sdf, APPROACH, SUPPORT_C, SUPPORT_S, config=FAST)
 

@@ -31,21 +31,6 @@ def test_grid_is_differentiable():
     assert p.grad[0, 0] > 0.5                                          # gradient ~ outward normal
 
 
-def test_placed_grid_equals_a_world_frame_grid():
-    from goalgrasp.objects.sdf_grid import PlacedSDF
-
-    obj = builtin_object("mug")
-    placed = place_object(obj, (0.3, -0.2, 0.75), 1.1)
-    world = ObjectSurface.from_object(placed)
-    placed_sdf = PlacedSDF(SDFGrid.from_object(obj), placed.pose)
-    g = torch.Generator().manual_seed(1)
-    points = torch.tensor(placed.centre, dtype=torch.float32) + 0.05 * torch.randn(
-        2000, 3, generator=g)
-    exact = world.signed_distance(points)
-    near = exact.abs() < 0.01
-    assert float((placed_sdf(points) - exact)[near].abs().max()) < 0.002
-
-
 def test_box_signed_distance_known_values():
     from goalgrasp.objects.sdf_grid import box_signed_distance
 
@@ -54,24 +39,3 @@ def test_box_signed_distance_known_values():
     d = box_signed_distance(points, centre, size)
     expected = torch.tensor([-0.4, 0.2, 0.3, (0.3 ** 2 + 0.3 ** 2) ** 0.5])
     assert torch.allclose(d, expected, atol=1e-6)
-
-
-def test_batch_sdf_measures_each_item_against_its_own_object():
-    from goalgrasp.objects.sdf_grid import BatchSDF, PlacedSDF
-
-    fields = [PlacedSDF(SDFGrid.from_object(builtin_object(name)),
-                        place_object(builtin_object(name), pos, 0.3).pose)
-              for name, pos in (("mug", (0.0, 0.0, 0.7)), ("box", (1.0, 0.0, 0.9)))]
-    owner = torch.tensor([1, 0, 1])
-    points = torch.randn(3, 50, 3, generator=torch.Generator().manual_seed(1)) * 0.1
-    points = (points + torch.tensor([[[1.0, 0.0, 0.95]], [[0.0, 0.0, 0.75]], [[1.0, 0, 0.9]]])
-              ).requires_grad_()
-    batch = BatchSDF(fields, owner)(points)
-    expected = torch.stack([fields[int(k)](points[b]) for b, k in enumerate(owner)])
-    assert torch.equal(batch, expected)
-    batch.sum().backward()
-    assert bool((points.grad.norm(dim=-1) > 0.5).all())              # gradients reach all items
-    import pytest
-
-    with pytest.raises(ValueError, match="owner"):
-        BatchSDF(fields, torch.tensor([0, 2]))

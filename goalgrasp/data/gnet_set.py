@@ -63,7 +63,7 @@ from goalgrasp.features import (
     points_to_frame,
     pose_to_frame,
 )
-from goalgrasp.objects import BPSBasis, ObjectMesh, ObjectSurface, sample_surface
+from goalgrasp.objects import BPSBasis, ObjectMesh, ObjectSurface, PosedSurfaces, sample_surface
 
 __all__ = [
     "FEATURES_VERSION",
@@ -167,15 +167,6 @@ class GraspObject:
         self.centre = torch.as_tensor(object_centre_local(obj), dtype=torch.float32)
 
 
-def _nearest_offsets(data: GraspObject, points: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
-    """(B, P, 3) vectors from ``points`` (B, P, 3, frame) to the nearest surface point of the
-    object posed by ``pose`` (B, 4, 4, object-to-frame)."""
-    rot, trans = pose[:, :3, :3], pose[:, :3, 3]
-    local = (points - trans[:, None]) @ rot
-    near = data.surface.nearest(local).points
-    return (near - local) @ rot.transpose(1, 2)
-
-
 @torch.no_grad()
 def grasp_features(
     body: BodyModel,
@@ -220,7 +211,7 @@ def grasp_features(
     head = head_direction(verts[:, n_body:], torch.tensor([0, 1]))
     hand_pos = hand_sample_positions(body)
 
-    body_off = torch.empty_like(body_v)
+    body_off = PosedSurfaces([o.surface for o in objects], opose_f).nearest(body_v).offsets
     samples = torch.empty(len(sequences), objects[0].samples.shape[0], 3)
     by_object: dict[int, list[int]] = {}
     for i, o in enumerate(objects):
@@ -228,7 +219,6 @@ def grasp_features(
     for rows in by_object.values():
         data = objects[rows[0]]
         sel = torch.tensor(rows)
-        body_off[sel] = _nearest_offsets(data, body_v[sel], opose_f[sel])
         pts = data.samples[None] @ opose_f[sel, :3, :3].transpose(1, 2) + opose_f[sel, None, :3, 3]
         samples[sel] = pts
     return {

@@ -37,10 +37,10 @@ from goalgrasp.evaluate.metrics import (
     head_orientation_error,
 )
 from goalgrasp.goal_grasp import GoalGraspModel
-from goalgrasp.objects import ObjectSurface
+from goalgrasp.objects import PosedSurfaces
 from goalgrasp.refine.gnet_refine import GNetRefineConfig
 
-__all__ = ["evaluate_gnet", "gnet_table", "grasp_metrics", "PosedSurface"]
+__all__ = ["evaluate_gnet", "gnet_table", "grasp_metrics"]
 
 _ROWS = (("corpus", "corpus grasps (reference)"), ("network", "GNet"),
          ("refined", "GNet + refinement"))
@@ -52,26 +52,12 @@ _COLUMNS = (("holds", "holds (%) ↑"), ("penetration_median_mm", "penetration, 
             ("sole_height_cm", "sole height, abs. (cm) ↓"), ("diversity_cm", "diversity (cm) ↑"))
 
 
-class PosedSurface:
-    """A canonical-frame :class:`ObjectSurface` queried with world points through a pose."""
-
-    def __init__(self, surface: ObjectSurface, pose: torch.Tensor) -> None:
-        self.surface = surface
-        self.rotation = pose[:3, :3].to(surface.dtype)
-        self.position = pose[:3, 3].to(surface.dtype)
-
-    def signed_distance(self, points: torch.Tensor) -> torch.Tensor:
-        """(..., P) signed distance of world ``points`` (..., P, 3), meters, negative inside."""
-        local = (points.to(self.surface.dtype) - self.position) @ self.rotation
-        return self.surface.signed_distance(local)
-
-
 def grasp_metrics(
     model: GoalGraspModel,
     rotations: torch.Tensor,
     translation: torch.Tensor,
     shape: torch.Tensor,
-    surfaces: list[PosedSurface],
+    surfaces: PosedSurfaces,
     centres: torch.Tensor,
 ) -> dict[str, np.ndarray]:
     """Per-grasp metrics (module docstring) of B grasps, each with its own posed object.
@@ -79,7 +65,7 @@ def grasp_metrics(
     Args:
         model: gives the body model and its regions.
         rotations, translation, shape: (B, J, 3, 3), (B, 3), (B, S) world-frame grasps.
-        surfaces: B world-frame surfaces.
+        surfaces: the B grasps' posed objects.
         centres: (B, 3) object centres (what the head should look at), meters.
     Returns:
         name -> (B,) arrays: holds (bool), penetration_mm, inside_share, head_error_deg,
@@ -92,7 +78,8 @@ def grasp_metrics(
         verts = body(rotations, translation, shape, ids).vertices.cpu()
     hand = verts[:, :n_hand]
     out: dict[str, list] = {k: [] for k in ("holds", "penetration_mm", "inside_share")}
-    for i, surf in enumerate(surfaces):
+    for i in range(len(surfaces)):
+        surf = surfaces[i]
         mask = contact_mask(hand[i], surf)
         out["holds"].append(grasp_holds(finger_contacts(mask, r.right_fingers, r.right_hand)))
         pen = hand_penetration(hand[i], surf)
@@ -169,8 +156,7 @@ def evaluate_gnet(
         local = torch.as_tensor(np.stack([object_centre_local(o) for _, _, o in chunk]),
                                 dtype=torch.float32)
         centres = (poses[:, :3, :3] @ local[..., None])[..., 0] + poses[:, :3, 3]
-        surfaces = [PosedSurface(model.object_data(o)[0], p) for (_, _, o), p in zip(chunk, poses,
-                                                                                 strict=True)]
+        surfaces = PosedSurfaces([model.object_data(o)[0] for _, _, o in chunk], poses)
         gt_rot = torch.as_tensor(np.stack([s.rotations[i] for (_, s, _), i in zip(chunk, g,
                                                                                   strict=True)]))
         _extend(per["corpus"], grasp_metrics(model, gt_rot.to(dev), roots.to(dev),
@@ -182,7 +168,7 @@ def evaluate_gnet(
                                     rep(centres[:, :2] - roots[:, :2]), seed=seed + start,
                                     refine=True, refine_config=refine_config)
         refine_seconds += time.perf_counter() - t0
-        surf_rep = [s for s in surfaces for _ in range(n_samples)]
+        surf_rep = surfaces[torch.arange(len(chunk)).repeat_interleave(n_samples)]
         for key, rot, trans in (("network", grasps.network_rotations, grasps.network_translation),
                                 ("refined", grasps.rotations, grasps.translation)):
             metrics = grasp_metrics(model, rot, trans, grasps.shape, surf_rep, rep(centres))

@@ -1,4 +1,5 @@
-"""Objects: mesh loading and checks, built-in procedural objects, surface queries, the BPS.
+"""Objects: mesh loading and checks, built-in procedural objects, surface queries (exact or an
+SDF grid, posed and batched by :class:`PosedSurfaces`), the BPS.
 
 Conventions (DESIGN §2): meters, +z up; an :class:`ObjectMesh` is in its canonical frame with
 its bottom centre at the origin, a :class:`PlacedObject` is in the world frame.
@@ -15,6 +16,8 @@ from goalgrasp.objects.mesh import (
     place_object,
     sample_surface,
 )
+from goalgrasp.objects.posed import PosedQuery, PosedSurfaces
+from goalgrasp.objects.sdf_grid import SDFGrid
 from goalgrasp.objects.surface import ObjectSurface, SurfaceQuery
 
 __all__ = [
@@ -23,6 +26,9 @@ __all__ = [
     "ObjectMesh",
     "ObjectSurface",
     "PlacedObject",
+    "PosedQuery",
+    "PosedSurfaces",
+    "SDFGrid",
     "SurfaceQuery",
     "builtin_object",
     "is_builtin",

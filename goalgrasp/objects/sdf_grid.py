@@ -9,7 +9,9 @@ Grid values: exact (``ObjectSurface.signed_distance``) within ``band`` of the su
 away, the distance to the nearest of dense surface samples, signed by that sample's normal (the
 error there is below the sample spacing, where only the sign and rough size matter). Outside
 the grid the distance to the grid box is added, so far points read as far and outside.
-Conventions: meters, world or object frame as the mesh given, negative inside.
+Conventions: meters, world or object frame as the mesh given, negative inside. To query a
+canonical-frame grid with world points through an object's pose, use
+:class:`~goalgrasp.objects.posed.PosedSurfaces`.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from scipy.spatial import cKDTree
 from goalgrasp.objects.mesh import ObjectMesh, PlacedObject, surface_samples
 from goalgrasp.objects.surface import ObjectSurface
 
-__all__ = ["SDFGrid", "PlacedSDF", "BatchSDF", "box_signed_distance"]
+__all__ = ["SDFGrid", "box_signed_distance", "grid_offsets"]
 
 
 class SDFGrid(torch.nn.Module):
@@ -80,6 +82,14 @@ class SDFGrid(torch.nn.Module):
         """Grid of a canonical :class:`ObjectMesh` or a world-frame :class:`PlacedObject`."""
         return cls(obj.vertices, obj.faces, **kwargs)
 
+    @property
+    def device(self) -> torch.device:
+        return self.volume.device
+
+    @property
+    def dtype(self) -> torch.dtype:
+        return self.volume.dtype
+
     def forward(self, points: torch.Tensor) -> torch.Tensor:
         """Signed distance (..., P) meters at ``points`` (..., P, 3); negative inside."""
         if points.shape[-1] != 3:
@@ -95,62 +105,19 @@ class SDFGrid(torch.nn.Module):
     signed_distance = forward
 
 
-class PlacedSDF(torch.nn.Module):
-    """An object-frame :class:`SDFGrid` queried with world points through the object's pose.
-
-    Build the grid once per object (canonical frame) and reuse it for every placement.
-
-    Args:
-        grid: the object's grid in its canonical frame.
-        pose: (4, 4) object-to-world transform (rigid).
-    """
-
-    def __init__(self, grid: SDFGrid, pose: np.ndarray | torch.Tensor) -> None:
-        super().__init__()
-        self.grid = grid
-        pose = torch.as_tensor(np.asarray(pose, dtype=np.float64), dtype=grid.volume.dtype)
-        self.register_buffer("rotation", pose[:3, :3].clone())
-        self.register_buffer("position", pose[:3, 3].clone())
-
-    def forward(self, points: torch.Tensor) -> torch.Tensor:
-        """Signed distance (..., P) meters at world ``points`` (..., P, 3); negative inside."""
-        local = (points.to(self.rotation.dtype) - self.position) @ self.rotation
-        return self.grid(local)
-
-    signed_distance = forward
-
-
-class BatchSDF(torch.nn.Module):
-    """Per-item signed distances for a batch whose items see different objects.
-
-    Item ``b`` of a query batch is measured against ``fields[owner[b]]``, so one optimisation
-    can solve poses around several objects at once.
-
-    Args:
-        fields: signed-distance modules (e.g. :class:`PlacedSDF`), one per object.
-        owner: (B,) index into ``fields`` for each batch item.
-    """
-
-    def __init__(self, fields: list[torch.nn.Module], owner: torch.Tensor) -> None:
-        super().__init__()
-        self.fields = torch.nn.ModuleList(fields)
-        owner = torch.as_tensor(owner, dtype=torch.long)
-        if owner.ndim != 1 or (len(owner) and (owner.min() < 0 or owner.max() >= len(fields))):
-            raise ValueError(f"owner must be a (B,) index into {len(fields)} fields")
-        self.groups = [torch.nonzero(owner == k).flatten() for k in range(len(fields))]
-        # Where each item lands in the concatenation of the groups (to undo the grouping).
-        self.register_buffer("inverse", torch.argsort(torch.cat(self.groups)))
-
-    def forward(self, points: torch.Tensor) -> torch.Tensor:
-        """Signed distance (B, P) at ``points`` (B, P, 3), item b against its own object."""
-        if points.ndim != 3 or points.shape[0] != len(self.inverse):
-            raise ValueError(f"points must have shape ({len(self.inverse)}, P, 3), got "
-                             f"{tuple(points.shape)}")
-        parts = [f(points[ids]) for f, ids in zip(self.fields, self.groups, strict=True)
-                 if len(ids)]
-        return torch.cat(parts)[self.inverse]
-
-    signed_distance = forward
+def grid_offsets(grid: SDFGrid, points: torch.Tensor) -> torch.Tensor:
+    """(..., P, 3) approximate vectors from ``points`` (..., P, 3) to the nearest surface point
+    of an :class:`SDFGrid`: ``-sd(p) n(p)``, with ``n`` the unit SDF gradient by central
+    differences (held constant) and ``sd`` differentiable in ``points``. Exact for a plane;
+    meters, the grid's frame."""
+    h = 0.5 * grid.voxel
+    with torch.no_grad():
+        steps = torch.eye(3, dtype=points.dtype, device=points.device) * h
+        probe = points.detach()[..., None, :] + torch.cat([steps, -steps])  # (..., P, 6, 3)
+        values = grid(probe.reshape(*points.shape[:-2], -1, 3)).reshape(*points.shape[:-1], 6)
+        normal = values[..., :3] - values[..., 3:]
+        normal = normal / normal.norm(dim=-1, keepdim=True).clamp_min(1e-12)
+    return -grid(points)[..., None].to(points.dtype) * normal
 
 
 def box_signed_distance(

@@ -6,11 +6,10 @@ Conventions (DESIGN §2): world frame, meters, +z up.
 from goalgrasp.refine.gnet_refine import (
     GNetRefineConfig,
     GNetRefineResult,
-    grid_offsets,
     hand_joint_ids,
     refine_grasps,
 )
 from goalgrasp.refine.mnet_refine import MNetRefineConfig, MNetRefineResult, refine_motions
 
 __all__ = ["GNetRefineConfig", "GNetRefineResult", "MNetRefineConfig", "MNetRefineResult",
-           "grid_offsets", "hand_joint_ids", "refine_grasps", "refine_motions"]
+           "hand_joint_ids", "refine_grasps", "refine_motions"]

@@ -7,7 +7,9 @@ summed over the batch, so each grasp's optimisation is independent of the batch 
 
 - **offsets**: the true offsets from the right-hand-sample vertices to the nearest object
   surface point (:class:`~goalgrasp.objects.ObjectSurface`, exact and differentiable, or an
-  :class:`~goalgrasp.objects.sdf_grid.SDFGrid`, about 4x faster, :func:`grid_offsets`) against
+  :class:`~goalgrasp.objects.SDFGrid`, about 4x faster,
+  :func:`~goalgrasp.objects.sdf_grid.grid_offsets`; both posed by
+  :class:`~goalgrasp.objects.PosedSurfaces`) against
   the predicted ones, L1 weighted by ``exp(-w |d_pred|)`` (the interaction attention, w = 5);
 - **head**: L1 between the unit head direction and the predicted one;
 - **pose**: squared 6D distance to the prediction summed over the body joints, and over the
@@ -35,11 +37,9 @@ from goalgrasp._checks import check_shape
 from goalgrasp.body import BodyModel
 from goalgrasp.features import head_direction
 from goalgrasp.models.blocks import rot6d_to_rotmat, rotmat_to_6d
-from goalgrasp.objects import ObjectSurface
-from goalgrasp.objects.sdf_grid import SDFGrid
+from goalgrasp.objects import ObjectSurface, PosedSurfaces, SDFGrid
 
-__all__ = ["GNetRefineConfig", "GNetRefineResult", "grid_offsets", "hand_joint_ids",
-           "object_offsets", "refine_grasps"]
+__all__ = ["GNetRefineConfig", "GNetRefineResult", "hand_joint_ids", "refine_grasps"]
 
 
 @dataclass
@@ -99,60 +99,6 @@ def hand_joint_ids(body: BodyModel) -> torch.Tensor:
     return torch.tensor([body.joint_index(n) for n in parts["right_hand"]])
 
 
-def _as_surfaces(surfaces, batch: int) -> list[ObjectSurface | SDFGrid]:
-    if isinstance(surfaces, ObjectSurface | SDFGrid):
-        return [surfaces] * batch
-    surfaces = list(surfaces)
-    if len(surfaces) != batch:
-        raise ValueError(f"pass one surface or one per grasp: got {len(surfaces)} surfaces for "
-                         f"{batch} grasps.")
-    return surfaces
-
-
-def grid_offsets(grid: SDFGrid, points: torch.Tensor) -> torch.Tensor:
-    """(..., P, 3) approximate vectors from ``points`` (..., P, 3) to the nearest surface point
-    of an :class:`SDFGrid`: ``-sd(p) n(p)``, with ``n`` the unit SDF gradient by central
-    differences (held constant) and ``sd`` differentiable in ``points``. Exact for a plane;
-    meters, the grid's frame."""
-    h = 0.5 * grid.voxel
-    with torch.no_grad():
-        steps = torch.eye(3, dtype=points.dtype, device=points.device) * h
-        probe = points.detach()[..., None, :] + torch.cat([steps, -steps])  # (..., P, 6, 3)
-        values = grid(probe.reshape(*points.shape[:-2], -1, 3)).reshape(*points.shape[:-1], 6)
-        normal = values[..., :3] - values[..., 3:]
-        normal = normal / normal.norm(dim=-1, keepdim=True).clamp_min(1e-12)
-    return -grid(points)[..., None].to(points.dtype) * normal
-
-
-def object_offsets(points: torch.Tensor, surfaces: list[ObjectSurface | SDFGrid],
-                   poses: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """(B, P, 3) vectors from ``points`` (B, P, 3, world) to the nearest surface point of each
-    grasp's object (canonical surface posed by ``poses`` (B, 4, 4)) and (B, P) signed
-    distances (negative inside), both differentiable in ``points``."""
-    groups: dict[int, list[int]] = {}
-    for i, s in enumerate(surfaces):
-        groups.setdefault(id(s), []).append(i)
-    pieces, signed, order = [], [], []
-    for rows in groups.values():
-        sel = torch.tensor(rows, device=points.device)
-        rot, trans = poses[sel, :3, :3], poses[sel, :3, 3]
-        local = (points[sel] - trans[:, None]) @ rot
-        surface = surfaces[rows[0]]
-        if isinstance(surface, SDFGrid):
-            off = grid_offsets(surface, local)
-            sd = surface(local).to(points.dtype)
-        else:
-            query = surface.nearest(local.to(surface.dtype))
-            off = query.points.to(points.dtype) - local
-            sd = query.signed_distances.to(points.dtype)
-        pieces.append(off @ rot.transpose(1, 2))
-        signed.append(sd)
-        order.append(sel)
-    index = torch.cat(order)
-    return (torch.empty_like(points).index_copy(0, index, torch.cat(pieces)),
-            points.new_empty(points.shape[:2]).index_copy(0, index, torch.cat(signed)))
-
-
 def refine_grasps(
     body: BodyModel,
     rotations: torch.Tensor,
@@ -174,7 +120,8 @@ def refine_grasps(
         hand_offsets: (B, H, 3) predicted offsets of the right-hand-sample vertices, meters.
         head_dir: (B, 3) predicted head directions (normalised here).
         surfaces: one :class:`ObjectSurface` (exact nearest points) or
-            :class:`~goalgrasp.objects.sdf_grid.SDFGrid` (faster, :func:`grid_offsets`) for all
+            :class:`~goalgrasp.objects.SDFGrid` (faster,
+            :func:`~goalgrasp.objects.sdf_grid.grid_offsets`) for all
             grasps, or one per grasp, each in the object's canonical frame (or already in the
             world frame with identity poses).
         object_poses: (B, 4, 4) object-to-world transforms (None: identity).
@@ -195,8 +142,7 @@ def refine_grasps(
     if object_poses is None:
         object_poses = torch.eye(4, dtype=dtype, device=device).expand(batch, 4, 4)
     check_shape("object_poses", object_poses, (batch, 4, 4))
-    surf = _as_surfaces(surfaces, batch)
-    poses = object_poses.to(dtype=dtype, device=device)
+    posed = PosedSurfaces(surfaces, object_poses.to(dtype=dtype, device=device))
 
     ids = torch.cat([regions.right_hand_sample, regions.head_pair, regions.soles]).to(device)
     with torch.no_grad():
@@ -217,7 +163,8 @@ def refine_grasps(
     def terms() -> dict[str, torch.Tensor]:
         rot = rot6d_to_rotmat(x6)
         verts = body.pose(rest, rot, xt).vertices
-        off, sd = object_offsets(verts[:, :n_hand], surf, poses)
+        near = posed.nearest(verts[:, :n_hand])
+        off, sd = near.offsets, near.signed_distances
         head = head_direction(verts[:, n_hand:n_hand + 2], torch.tensor([0, 1]))
         return {
             "offsets": (att * (off - target_off).abs()).mean(dim=(1, 2)),

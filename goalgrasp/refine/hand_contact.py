@@ -18,9 +18,8 @@ import torch
 
 from goalgrasp.body import BodyModel
 from goalgrasp.body.limits import joint_limits
-from goalgrasp.objects import ObjectSurface
-from goalgrasp.objects.sdf_grid import SDFGrid
-from goalgrasp.refine.gnet_refine import hand_joint_ids, object_offsets
+from goalgrasp.objects import ObjectSurface, PosedSurfaces, SDFGrid
+from goalgrasp.refine.gnet_refine import hand_joint_ids
 
 __all__ = ["FingerSettleConfig", "settle_fingers"]
 
@@ -66,18 +65,15 @@ def settle_fingers(
     cfg = config or FingerSettleConfig()
     batch = rotations.shape[0]
     dtype, device = rotations.dtype, rotations.device
-    if isinstance(surfaces, ObjectSurface | SDFGrid):
-        surfaces = [surfaces] * batch
-    surfaces = list(surfaces)
     if object_poses is None:
         object_poses = torch.eye(4, dtype=dtype, device=device).expand(batch, 4, 4)
-    poses = object_poses.to(dtype=dtype, device=device)
+    posed = PosedSurfaces(surfaces, object_poses.to(dtype=dtype, device=device))
     regions = body.regions
     hand_ids = regions.right_hand.to(device)
     with torch.no_grad():
         rest = body.rest(shape.to(dtype), hand_ids)
         v0 = body.pose(rest, rotations, translation).vertices
-        _, sd0 = object_offsets(v0, surfaces, poses)
+        sd0 = posed.signed_distance(v0)
     near = sd0 < cfg.near                                            # (B, H)
     if not bool(near.any()):
         return rotations
@@ -110,7 +106,7 @@ def settle_fingers(
     for _ in range(cfg.iterations):
         rot, angles = pose(delta)
         v = body.pose(sub, rot, translation).vertices
-        _, sd = object_offsets(v, surfaces, poses)
+        sd = posed.signed_distance(v)
         loss = cfg.penetration * (mask * torch.relu(-sd).square()).sum()
         for k, fc in enumerate(finger_cols):
             if len(fc):

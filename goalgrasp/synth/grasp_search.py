@@ -42,7 +42,8 @@ import torch
 from goalgrasp.body.regions import FINGERS, farthest_point_sampling
 from goalgrasp.body.standing import rotation_between
 from goalgrasp.objects.mesh import PlacedObject, sample_surface
-from goalgrasp.objects.sdf_grid import SDFGrid, box_signed_distance
+from goalgrasp.objects.posed import PosedSurfaces
+from goalgrasp.objects.sdf_grid import box_signed_distance
 from goalgrasp.synth.hand import RightHand
 
 __all__ = ["HandGrasp", "GraspSearchConfig", "search_hand_grasps", "GraspSearchError"]
@@ -102,7 +103,7 @@ def _site_azimuth(normal: torch.Tensor, approach: torch.Tensor) -> torch.Tensor:
     return torch.atan2(normal @ right, normal @ toward)
 
 
-def _thickness(sdf: SDFGrid, points: torch.Tensor, normals: torch.Tensor) -> torch.Tensor:
+def _thickness(sdf: PosedSurfaces, points: torch.Tensor, normals: torch.Tensor) -> torch.Tensor:
     """(N,) distance along the inward normal to where the object is left, meters (<= 0.2)."""
     steps = torch.linspace(0.003, 0.2, 80, dtype=points.dtype)
     probes = points[:, None] - normals[:, None] * steps[None, :, None]
@@ -178,7 +179,7 @@ def _close_fingers(hand, sdf, support, root, trans, flex, opposition, cfg):
     return flex
 
 
-def _normals_at(sdf: SDFGrid, points: torch.Tensor) -> torch.Tensor:
+def _normals_at(sdf: PosedSurfaces, points: torch.Tensor) -> torch.Tensor:
     p = points.detach().clone().requires_grad_(True)
     sdf(p).sum().backward()
     g = p.grad
@@ -188,7 +189,7 @@ def _normals_at(sdf: SDFGrid, points: torch.Tensor) -> torch.Tensor:
 def search_hand_grasps(
     hand: RightHand,
     placed: PlacedObject,
-    sdf: SDFGrid,
+    sdf: PosedSurfaces,
     approach: np.ndarray | torch.Tensor,
     support_centre: np.ndarray | torch.Tensor,
     support_size: np.ndarray | torch.Tensor,
@@ -200,7 +201,9 @@ def search_hand_grasps(
     Args:
         hand: the body's :class:`RightHand`.
         placed: the object in the world.
-        sdf: its :class:`SDFGrid` (world frame).
+        sdf: the object's posed surface (one item, e.g. its
+            :class:`~goalgrasp.objects.SDFGrid` through ``placed.pose``), queried with world
+            points.
         approach: (3,) horizontal unit vector from the body's side towards the object.
         support_centre, support_size: (3,) the support box (the table) the object rests on.
         seed: surface-sampling seed.

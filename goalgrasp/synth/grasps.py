@@ -15,8 +15,14 @@ import torch
 
 from goalgrasp.body.base import BodyModel
 from goalgrasp.data.sequence import Sequence
-from goalgrasp.objects import ObjectMesh, ObjectSurface, builtin_object, place_object
-from goalgrasp.objects.sdf_grid import BatchSDF, PlacedSDF, SDFGrid
+from goalgrasp.objects import (
+    ObjectMesh,
+    ObjectSurface,
+    PosedSurfaces,
+    SDFGrid,
+    builtin_object,
+    place_object,
+)
 from goalgrasp.synth.gate import grasp_gate
 from goalgrasp.synth.grasp_search import GraspSearchConfig, GraspSearchError, search_hand_grasps
 from goalgrasp.synth.hand import RightHand
@@ -83,11 +89,11 @@ def _json_safe(d: dict) -> dict:
 
 @dataclass
 class _Searched:
-    """One scene after the hand search: its placed object, SDF and hand grasps."""
+    """One scene after the hand search: its placed object, its grid and hand grasps."""
 
     scene: Scene
     placed: object
-    sdf: PlacedSDF
+    grid: SDFGrid
     shape: torch.Tensor
     grasps: list
     rejected: Counter
@@ -97,11 +103,12 @@ def _search(scene: Scene, body: BodyModel, cache: ObjectCache, cfg: GraspSynthCo
             ) -> _Searched:
     obj = cache.object(scene.object_source)
     placed = place_object(obj, scene.object_position, scene.object_yaw)
-    sdf = PlacedSDF(cache.grid(scene.object_source), placed.pose)
+    grid = cache.grid(scene.object_source)
     shape = torch.as_tensor(scene.shape, dtype=body.dtype)[None]
     rejected: Counter = Counter()
     try:
-        grasps = search_hand_grasps(RightHand(body, shape), placed, sdf,
+        grasps = search_hand_grasps(RightHand(body, shape), placed,
+                                    PosedSurfaces(grid, placed.pose),
                                     scene.approach_direction, scene.support_centre,
                                     scene.support_size, seed=scene.index or 0,
                                     config=cfg.search)
@@ -109,7 +116,7 @@ def _search(scene: Scene, body: BodyModel, cache: ObjectCache, cfg: GraspSynthCo
         grasps, rejected["too large for one hand"] = [], 1
     if not grasps and not rejected:
         rejected["no hand grasp found"] += 1
-    return _Searched(scene, placed, sdf, shape, grasps, rejected)
+    return _Searched(scene, placed, grid, shape, grasps, rejected)
 
 
 def synthesize_scene(
@@ -150,8 +157,9 @@ def synthesize_scenes(
             support_centre=per_grasp(lambda s: s.scene.support_centre),
             support_size=per_grasp(lambda s: s.scene.support_size),
         )
-        solved = solve_whole_body(body, target, BatchSDF([s.sdf for s in solvable], owner),
-                                  cfg.wholebody)
+        sdf = PosedSurfaces([s.grid for s in solvable for _ in s.grasps],
+                            np.stack([s.placed.pose for s in solvable for _ in s.grasps]))
+        solved = solve_whole_body(body, target, sdf, cfg.wholebody)
         for k, s in enumerate(solvable):
             items = torch.nonzero(owner == k).flatten()
             results[id(s)] = _judge(s, body, cfg, solved.rotations[items],
