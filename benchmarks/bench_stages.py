@@ -50,7 +50,8 @@ from goalgrasp.export.video import find_ffmpeg, write_video
 from goalgrasp.export.viewer import write_viewer
 from goalgrasp.goal_grasp import GoalGraspModel
 from goalgrasp.motion import Motion, save_motion
-from goalgrasp.objects import ObjectMesh, builtin_object, is_builtin, load_object
+from goalgrasp.objects import ObjectMesh
+from goalgrasp.objects.catalogue import load_source
 from goalgrasp.pipeline import generate
 from goalgrasp.rollout import MotionModel
 
@@ -83,10 +84,6 @@ def machine_facts() -> dict[str, Any]:
     return {"cpu_count": os.cpu_count(), "processor": platform.processor() or platform.machine(),
             "python": platform.python_version(), "torch": torch.__version__,
             "torch_threads": torch.get_num_threads(), "load_average": list(load)}
-
-
-def _object(name: str) -> ObjectMesh:
-    return builtin_object(name) if is_builtin(name) else load_object(name)
 
 
 def export_times(motion: Motion, body: BodyModel, folder: Path) -> dict[str, float]:
@@ -229,7 +226,7 @@ def main(argv: list[str] | None = None) -> int:
           + " / ".join(f"{x:.2f}" for x in facts["load_average"]) + " (1 / 5 / 15 min)")
     body = create_body("anny")
     gnet, mnet = GoalGraspModel.load(body=body), MotionModel.load(None, body=body)
-    obj = _object(args.object)
+    obj = load_source(args.object)
     position, start = (0.0, 0.0, args.height), (-args.distance, 0.0)
     print(f"scene: {obj.name} at {position}, start {start} facing it; {repeats} repeat(s), "
           f"batches {batches}; ffmpeg {'found' if find_ffmpeg() else 'missing (PNG frames)'}")

@@ -218,15 +218,11 @@ def _cmd_info(args: argparse.Namespace) -> None:
 
 
 def _load_cli_object(spec: str, units: str):
-    """A built-in name or a mesh path; an unknown name lists the built-ins."""
-    from goalgrasp.objects import BUILTIN_OBJECTS, builtin_object, is_builtin, load_object
+    """A built-in name or a mesh path (the object catalogue); an unknown name lists the
+    built-ins."""
+    from goalgrasp.objects.catalogue import load_source
 
-    if is_builtin(spec):
-        return builtin_object(spec)
-    if not Path(spec).exists():
-        raise ValueError(f"unknown object {spec!r}: not a mesh file and not a built-in; "
-                         f"built-ins: {', '.join(BUILTIN_OBJECTS)}")
-    return load_object(spec, units=units)
+    return load_source(spec, units=units)
 
 
 def _default_start(obj_position: Sequence[float]) -> tuple[float, float]:

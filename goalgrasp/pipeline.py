@@ -30,7 +30,8 @@ from goalgrasp.body import BodyModel, create_body, standing_pose
 from goalgrasp.data.mnet_set import goal_context
 from goalgrasp.goal_grasp import GoalGraspModel
 from goalgrasp.motion import Motion
-from goalgrasp.objects import ObjectMesh, builtin_object, is_builtin, load_object, place_object
+from goalgrasp.objects import ObjectMesh, place_object
+from goalgrasp.objects.catalogue import load_source
 from goalgrasp.refine.foot_contact import FootPlantConfig, plant_feet
 from goalgrasp.refine.gnet_refine import GNetRefineConfig
 from goalgrasp.refine.mnet_refine import MNetRefineConfig, refine_motions
@@ -50,7 +51,7 @@ def _object(obj: ObjectMesh | str) -> ObjectMesh:
     if isinstance(obj, ObjectMesh):
         return obj
     if isinstance(obj, str | Path):
-        return builtin_object(str(obj)) if is_builtin(str(obj)) else load_object(obj)
+        return load_source(obj)
     raise TypeError(f"object must be an ObjectMesh, a built-in name or a mesh path, got "
                     f"{type(obj).__name__}.")
 

@@ -13,9 +13,10 @@ from goalgrasp.synth.walk_plan import PlanConfig, plan_motion, reach_profile
 @pytest.fixture(scope="module")
 def goal_grasp(anny_body):
     """One accepted whole-body grasp of a built-in object (the grasp corpus's code)."""
+    from goalgrasp.objects import builtin_pool
     from goalgrasp.synth.grasp_search import GraspSearchConfig
     from goalgrasp.synth.grasps import GraspSynthConfig, ObjectCache, synthesize_scene
-    from goalgrasp.synth.scenes import builtin_pool, scene_at
+    from goalgrasp.synth.scenes import scene_at
 
     pool = builtin_pool()
     cache = ObjectCache(pool)

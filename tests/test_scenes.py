@@ -9,15 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-import trimesh
 
-from goalgrasp.objects import place_object
+from goalgrasp.objects import builtin_pool, list_gso_objects, load_pool_object, place_object
 from goalgrasp.synth import (
     STATURE_M,
     VALIDATION_BUILTINS,
-    builtin_pool,
-    list_gso_objects,
-    load_pool_object,
     object_split,
     sample_scene,
     sample_shapes,
@@ -237,22 +233,3 @@ def test_gso_scenes(gso_dir: Path, anny_body):
             assert float(placed.vertices[:, 2].min()) == pytest.approx(scene.support_top,
                                                                        abs=1e-5)
             assert scene.split == split_of(entry.name)
-
-
-def test_list_gso_objects_filters(tmp_path: Path):
-    trimesh.creation.box(extents=(0.05, 0.05, 0.1)).export(tmp_path / "present.ply")
-    trimesh.creation.box(extents=(0.5, 0.5, 0.5)).export(tmp_path / "too_big.ply")
-    index = [
-        {"name": "present", "extents": [0.05, 0.05, 0.1], "watertight": True},
-        {"name": "missing", "extents": [0.05, 0.05, 0.1], "watertight": True},
-        {"name": "too_big", "extents": [0.5, 0.5, 0.5], "watertight": True},
-    ]
-    (tmp_path / "index.json").write_text(json.dumps(index))
-    pool = list_gso_objects(tmp_path)
-    assert [(e.source, e.name) for e in pool] == [("gso:present", "present")]
-    assert load_pool_object(pool[0]).name == "present"
-    with pytest.raises(FileNotFoundError, match="no GSO index"):
-        list_gso_objects(tmp_path / "nowhere")
-    (tmp_path / "index.json").write_text('{"name": 1}')
-    with pytest.raises(ValueError, match="expected a JSON list of objects"):
-        list_gso_objects(tmp_path)

@@ -10,13 +10,13 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from goalgrasp.data import (
-    GSO_DIR_ENV,
     SCHEMA_VERSION,
     Sequence,
     load_sequence,
     resolve_object,
     save_sequence,
 )
+from goalgrasp.objects import GSO_DIR_ENV
 
 J, K = 76, 99
 

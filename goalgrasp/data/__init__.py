@@ -5,7 +5,6 @@ Conventions (DESIGN §2): right-handed world, +z up, ground z = 0, meters, 30 fp
 
 from goalgrasp.data.sequence import (
     BODY_MODELS,
-    GSO_DIR_ENV,
     SCHEMA_VERSION,
     SPLITS,
     Sequence,
@@ -16,7 +15,6 @@ from goalgrasp.data.sequence import (
 
 __all__ = [
     "BODY_MODELS",
-    "GSO_DIR_ENV",
     "SCHEMA_VERSION",
     "SPLITS",
     "Sequence",

@@ -50,7 +50,7 @@ import torch
 from tqdm import tqdm
 
 from goalgrasp.body import BodyModel
-from goalgrasp.data.sequence import GSO_DIR_ENV, Sequence, load_sequence, resolve_object
+from goalgrasp.data.sequence import Sequence, load_sequence, resolve_object
 from goalgrasp.data.shards import (
     ShardedSplit,
     atomic_write,
@@ -64,6 +64,7 @@ from goalgrasp.features import (
     pose_to_frame,
 )
 from goalgrasp.objects import BPSBasis, ObjectMesh, ObjectSurface, PosedSurfaces, sample_surface
+from goalgrasp.objects.catalogue import find_gso_dir
 
 __all__ = [
     "FEATURES_VERSION",
@@ -73,7 +74,6 @@ __all__ = [
     "ShardSampler",
     "approach_frame",
     "build_gnet_features",
-    "find_gso_dir",
     "grasp_features",
     "hand_sample_positions",
     "object_centre_local",
@@ -249,27 +249,6 @@ def hand_sample_positions(body: BodyModel) -> torch.Tensor:
 
 
 # --- building the shards ----------------------------------------------------------------------
-def find_gso_dir(data_dir: str | os.PathLike[str], gso_dir: str | os.PathLike[str] | None = None
-                 ) -> str | None:
-    """``gso_dir``, else ``$GOALGRASP_GSO_DIR``, else the ``objects`` folder named by the
-    corpus' ``config.json`` (in ``data_dir`` or its two parents), else None."""
-    data_dir = Path(data_dir)
-    if gso_dir is not None:
-        return os.fspath(gso_dir)
-    if os.environ.get(GSO_DIR_ENV):
-        return os.environ[GSO_DIR_ENV]
-    for folder in [data_dir, *data_dir.parents][:3]:
-        config = folder / "config.json"
-        if config.is_file():
-            try:
-                objects = json.loads(config.read_text()).get("objects")
-            except (json.JSONDecodeError, AttributeError):
-                continue
-            if isinstance(objects, str) and Path(objects).is_dir():
-                return objects
-    return None
-
-
 def build_gnet_features(
     data_dir: str | os.PathLike[str],
     out_dir: str | os.PathLike[str],

@@ -67,7 +67,7 @@ from tqdm import tqdm
 from goalgrasp._checks import check_shape
 from goalgrasp._config import DictConfig
 from goalgrasp.body import BodyModel, RestState
-from goalgrasp.data.gnet_set import find_gso_dir, object_centre_local, regions_digest
+from goalgrasp.data.gnet_set import object_centre_local, regions_digest
 from goalgrasp.data.sequence import Sequence, load_sequence, resolve_object
 from goalgrasp.data.shards import (
     ShardedSplit,
@@ -79,6 +79,7 @@ from goalgrasp.data.shards import (
 from goalgrasp.features import body_frame, directions_to_frame, points_to_frame
 from goalgrasp.models.blocks import rotmat_to_6d
 from goalgrasp.objects import BPSBasis
+from goalgrasp.objects.catalogue import find_gso_dir
 
 __all__ = [
     "INPUT_KEYS",
@@ -360,7 +361,7 @@ def build_mnet_features(
         out_dir: the features folder (created; reused incrementally).
         body: the backend the sequences were made for (float32 recommended).
         config: feature settings (only :meth:`MNetFeatureConfig.stored` affects the shards).
-        gso_dir: GSO object folder for ``gso:`` objects (see ``gnet_set.find_gso_dir``).
+        gso_dir: GSO object folder for ``gso:`` objects (see ``objects.catalogue.find_gso_dir``).
         progress: show a tqdm bar.
     Returns:
         The index (also ``out_dir/index.json``): ``shards`` (file, split, sequences,

@@ -48,13 +48,13 @@ from typing import Any
 import numpy as np
 
 from goalgrasp._npz import canonical_json, write_npz_atomic
-from goalgrasp.objects import ObjectMesh, builtin_object, is_builtin, load_object
+from goalgrasp.objects import ObjectMesh
+from goalgrasp.objects.catalogue import load_source
 
 __all__ = [
     "SCHEMA_VERSION",
     "SPLITS",
     "BODY_MODELS",
-    "GSO_DIR_ENV",
     "Sequence",
     "save_sequence",
     "load_sequence",
@@ -70,14 +70,11 @@ BODY_MODELS: dict[str, tuple[tuple[int, ...] | None, int | None]] = {
     "anny": ((76, 104), 6),  # rigs "anny-notoes" (the project's) and "anny"; 6 phenotypes
     "smplx": ((55,), None),  # any number of betas (0 with a personal template)
 }
-#: Environment variable naming the GSO object folder for ``"gso:NAME"`` sources.
-GSO_DIR_ENV = "GOALGRASP_GSO_DIR"
 
 _REQUIRED = (
     "schema_version", "fps", "body_model", "shape", "rotations", "translation",
     "object_source", "object_name", "object_pose", "grasp_frame", "split", "meta",
 )
-_MESH_SUFFIXES = (".ply", ".obj", ".glb", ".stl", ".off")
 _ROTATION_TOL = 1e-3
 
 
@@ -374,7 +371,8 @@ def load_sequence(path: str | os.PathLike[str]) -> Sequence:
 def resolve_object(
     seq: Sequence, gso_dir: str | os.PathLike[str] | None = None
 ) -> ObjectMesh:
-    """Load the object mesh a sequence refers to, in its canonical frame.
+    """Load the object mesh a sequence refers to, in its canonical frame
+    (:func:`goalgrasp.objects.catalogue.load_source` of its ``object_source``).
 
     Args:
         seq: the sequence (its ``object_source`` and ``object_name`` are used).
@@ -385,32 +383,4 @@ def resolve_object(
         ValueError: a ``gso:`` source with no folder given, or an unknown built-in.
         FileNotFoundError: the GSO folder, its mesh, or the mesh path does not exist.
     """
-    source = seq.object_source
-    if source.startswith("builtin:"):
-        name = source.removeprefix("builtin:")
-        if not is_builtin(name):
-            builtin_object(name)  # raises the ValueError listing the built-ins
-        return builtin_object(name)
-    if source.startswith("gso:"):
-        name = source.removeprefix("gso:")
-        root = gso_dir if gso_dir is not None else os.environ.get(GSO_DIR_ENV)
-        if not root:
-            raise ValueError(
-                f"object {source!r} needs the GSO object folder: pass gso_dir=... or set "
-                f"${GSO_DIR_ENV}."
-            )
-        root = Path(root)
-        if not root.is_dir():
-            raise FileNotFoundError(
-                f"GSO object folder {str(root)!r} (for {source!r}) does not exist; pass the "
-                f"folder holding the meshes (gso_dir or ${GSO_DIR_ENV})."
-            )
-        for suffix in _MESH_SUFFIXES:
-            candidate = root / f"{name}{suffix}"
-            if candidate.is_file():
-                return load_object(candidate, name=seq.object_name)
-        raise FileNotFoundError(
-            f"no mesh for {source!r} in {str(root)!r} (looked for {name}"
-            f"{{{','.join(_MESH_SUFFIXES)}}})."
-        )
-    return load_object(source, name=seq.object_name)
+    return load_source(seq.object_source, name=seq.object_name, gso_dir=gso_dir)

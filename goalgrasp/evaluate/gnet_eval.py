@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from goalgrasp.data.gnet_set import find_gso_dir, object_centre_local
+from goalgrasp.data.gnet_set import object_centre_local
 from goalgrasp.data.sequence import load_sequence, resolve_object
 from goalgrasp.evaluate.metrics import (
     contact_mask,
@@ -38,6 +38,7 @@ from goalgrasp.evaluate.metrics import (
 )
 from goalgrasp.goal_grasp import GoalGraspModel
 from goalgrasp.objects import PosedSurfaces
+from goalgrasp.objects.catalogue import find_gso_dir
 from goalgrasp.refine.gnet_refine import GNetRefineConfig
 
 __all__ = ["evaluate_gnet", "gnet_table", "grasp_metrics"]
@@ -132,7 +133,7 @@ def evaluate_gnet(
         seed: seed of the draws.
         refine_config: refinement settings (default: the model's).
         gso_dir: GSO object folder for ``gso:`` objects (default: as
-            :func:`~goalgrasp.data.gnet_set.find_gso_dir`).
+            :func:`~goalgrasp.objects.catalogue.find_gso_dir`).
         batch_items: inputs per batched sampling call.
     Returns:
         ``{"grasps": N, "samples": n, "seconds_per_refined_grasp": t, "corpus": {...},

@@ -16,12 +16,12 @@ import os
 from pathlib import Path
 from typing import Any
 
-from goalgrasp.data.gnet_set import find_gso_dir
 from goalgrasp.data.reference import SequenceBodies, sequence_to_motion
 from goalgrasp.data.sequence import load_sequence
 from goalgrasp.evaluate.gait import CMU_WALKS
 from goalgrasp.evaluate.report import CMU_LABEL
 from goalgrasp.evaluate.rows import clip_row, motion_row
+from goalgrasp.objects.catalogue import find_gso_dir
 
 __all__ = ["CMU_LABEL", "measure_reference", "reference_jobs", "reference_label"]
 
@@ -83,7 +83,7 @@ def reference_jobs(references: tuple[str, ...] | list[str], cmu: str | None = No
 
 def _find_gso(folder: Path, given: str | None) -> str | None:
     """The GSO folder of a corpus at ``folder``: ``given``, else what
-    ``goalgrasp.data.gnet_set.find_gso_dir`` finds, else (a motion corpus, whose
+    ``goalgrasp.objects.catalogue.find_gso_dir`` finds, else (a motion corpus, whose
     ``config.json`` names its grasp corpus) the grasp corpus's objects folder."""
     found = find_gso_dir(folder, given)
     if found is not None:

@@ -6,7 +6,8 @@ code (the ``*_deg`` fields are degrees, for people reading the results).
 Objects (:func:`list_objects`) come from one of:
 
 - ``"builtin"`` (every built-in object) or built-in names, comma-separated (``"mug,bowl"``);
-- a folder of mesh files (``.obj .ply .glb .gltf .stl .off``, each file one object);
+- a folder of mesh files (:data:`~goalgrasp.objects.catalogue.MESH_SUFFIXES`, each file one
+  object);
 - a GSO-style folder (``index.json`` beside the ``.ply`` meshes, as the corpus reads it; its
   hand-sized objects, by default only the validation split the shipped models never saw);
 - a grasp corpus (``CORPUS/grasps/validation/*.npz``): the first validation grasp of each
@@ -46,9 +47,9 @@ from typing import Any, Literal
 import numpy as np
 
 from goalgrasp.objects import BUILTIN_OBJECTS, ObjectMesh, builtin_object, is_builtin, load_object
+from goalgrasp.objects.catalogue import find_gso_dir, list_folder
 
 __all__ = [
-    "MESH_SUFFIXES",
     "EvalObject",
     "Scenario",
     "ScenarioConfig",
@@ -57,8 +58,6 @@ __all__ = [
     "make_scenarios",
 ]
 
-#: Mesh file suffixes read from a folder of meshes.
-MESH_SUFFIXES = (".obj", ".ply", ".glb", ".gltf", ".stl", ".off")
 #: Half-width of the cone of approach directions around a corpus grasp's own side, degrees.
 CORPUS_APPROACH_DEG = 20.0
 
@@ -209,7 +208,6 @@ def _corpus_grasp_files(folder: Path) -> list[Path] | None:
 
 def _corpus_objects(files: list[Path], max_objects: int | None, gso_dir: str | None,
                     skipped: list[dict[str, str]]) -> list[EvalObject]:
-    from goalgrasp.data.gnet_set import find_gso_dir
     from goalgrasp.data.sequence import load_sequence, resolve_object
 
     gso = find_gso_dir(files[0].parent, gso_dir)
@@ -257,7 +255,7 @@ def list_objects(spec: str, max_objects: int | None = None, split: Split = "auto
             ``"train"`` or ``"all"`` (the corpus's split rule, ``goalgrasp.synth.scenes``;
             a grasp corpus is always its validation split).
         gso_dir: the GSO folder a grasp corpus's ``gso:`` objects live in (default: found
-            beside the corpus, as ``goalgrasp.data.gnet_set.find_gso_dir`` looks).
+            beside the corpus, as :func:`~goalgrasp.objects.catalogue.find_gso_dir` looks).
         units: length unit of the files of a mesh folder (``goalgrasp.objects.load_object``:
             "auto" takes meters and refuses sizes that look like cm or mm).
     Returns:
@@ -265,7 +263,7 @@ def list_objects(spec: str, max_objects: int | None = None, split: Split = "auto
     Raises:
         ValueError: an unknown name, a folder without meshes, or no readable object.
     """
-    from goalgrasp.synth.scenes import list_gso_objects, object_split
+    from goalgrasp.synth.scenes import object_split
 
     if max_objects is not None and max_objects < 1:
         raise ValueError(f"max_objects must be at least 1, got {max_objects}.")
@@ -281,16 +279,10 @@ def list_objects(spec: str, max_objects: int | None = None, split: Split = "auto
             if not objects:
                 raise ValueError(f"no readable object among the validation grasps in {folder}")
             return objects, skipped
-        if (folder / "index.json").is_file():
-            entries = [(e.source, e.name, e.path) for e in list_gso_objects(folder)]
-            wanted = "validation" if split == "auto" else split
-        else:
-            entries = [(str(p), p.stem, p) for p in sorted(folder.iterdir())
-                       if p.is_file() and p.suffix.lower() in MESH_SUFFIXES]
-            wanted = "all" if split == "auto" else split
-            if not entries:
-                raise ValueError(f"no mesh files ({' '.join(MESH_SUFFIXES)}) in {folder}; pass "
-                                 "a folder of meshes, a GSO folder, a grasp corpus or 'builtin'")
+        gso = (folder / "index.json").is_file()
+        entries = [(e.source, e.name, e.path) for e in list_folder(
+            folder, hint="pass a folder of meshes, a GSO folder, a grasp corpus or 'builtin'")]
+        wanted = ("validation" if gso else "all") if split == "auto" else split
     elif "/" in spec or spec.startswith("."):
         raise ValueError(f"--objects {spec!r}: no such folder; pass a folder of meshes, a GSO "
                          "folder, a grasp corpus, 'builtin' or built-in names")

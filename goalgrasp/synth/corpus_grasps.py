@@ -26,34 +26,23 @@ from typing import Any
 import numpy as np
 
 from goalgrasp._atomic import atomic_path
-from goalgrasp.synth.scenes import (
-    ObjectEntry,
-    builtin_pool,
-    list_gso_objects,
-    scene_at,
-)
+from goalgrasp.objects.catalogue import ObjectEntry, builtin_pool, list_folder
+from goalgrasp.synth.scenes import scene_at
 
 __all__ = ["object_pool", "run_grasp_corpus", "write_report"]
-
-MESH_SUFFIXES = (".ply", ".obj", ".stl", ".glb", ".gltf", ".off")
 
 
 def object_pool(objects: str) -> list[ObjectEntry]:
     """Objects to draw from: ``"builtin"``, a GSO-style folder (``index.json``), or a folder of
-    mesh files (each file one object, its split from its name)."""
+    mesh files (each file one object, its split from its name); see
+    :mod:`goalgrasp.objects.catalogue`."""
     if objects == "builtin":
         return builtin_pool()
-    folder = Path(objects)
-    if not folder.is_dir():
-        raise ValueError(f"--objects {objects!r} is neither 'builtin' nor a folder of meshes")
-    if (folder / "index.json").exists():
-        pool = list_gso_objects(folder)
-    else:
-        pool = [ObjectEntry(str(p), p.stem, str(p)) for p in sorted(folder.iterdir())
-                if p.suffix.lower() in MESH_SUFFIXES]
-    if not pool:
-        raise ValueError(f"no mesh files ({', '.join(MESH_SUFFIXES)}) in {folder}")
-    return pool
+    if not Path(objects).is_dir():
+        raise ValueError(f"--objects {objects!r} is neither 'builtin' nor a folder of meshes; "
+                         "pass 'builtin', a GSO folder or a folder of mesh files")
+    return list_folder(objects, hint="pass a folder of mesh files, a GSO folder (with "
+                                     "index.json) or 'builtin'")
 
 
 def _atomic_json(path: Path, data: Any) -> None:

@@ -23,10 +23,11 @@ from goalgrasp.objects import (
     builtin_object,
     place_object,
 )
+from goalgrasp.objects.catalogue import ObjectEntry, load_pool_object
 from goalgrasp.synth.gate import grasp_gate
 from goalgrasp.synth.grasp_search import GraspSearchConfig, GraspSearchError, search_hand_grasps
 from goalgrasp.synth.hand import RightHand
-from goalgrasp.synth.scenes import ObjectEntry, Scene, load_pool_object
+from goalgrasp.synth.scenes import Scene
 from goalgrasp.synth.wholebody import WholeBodyConfig, WholeBodyTarget, solve_whole_body
 
 __all__ = ["GraspSynthConfig", "SceneResult", "ObjectCache", "synthesize_scene",

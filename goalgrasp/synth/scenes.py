@@ -19,10 +19,11 @@ What one static-grasp scene is (every number is a module constant):
   :data:`MARGIN_M` inside the top), anywhere along that edge.
 - **Body shape**: adult Anny phenotypes (:func:`sample_shapes`).
 
-Object pools and splits: :func:`list_gso_objects` (the GSO folder's ``index.json``) and
-:func:`builtin_pool`; :func:`split_of` is a fixed rule on the name (SHA-1 of the UTF-8 name,
-first byte mod 10 == 0 -> "validation", about 10 %), so an object has the same split whatever
-set is present; built-ins are "train" except :data:`VALIDATION_BUILTINS`.
+Object pools come from :mod:`goalgrasp.objects.catalogue` (``list_gso_objects``, the GSO
+folder's ``index.json``, and ``builtin_pool``). Splits: :func:`split_of` is a fixed rule on the
+name (SHA-1 of the UTF-8 name, first byte mod 10 == 0 -> "validation", about 10 %), so an object
+has the same split whatever set is present; built-ins are "train" except
+:data:`VALIDATION_BUILTINS`.
 
 Determinism: scene ``i`` of a stream with seed ``s`` is drawn from
 ``numpy.random.default_rng([s, i])`` alone (:func:`scene_stream`, :func:`scene_at`), so a
@@ -32,25 +33,23 @@ resumed run reproduces the same scenes.
 from __future__ import annotations
 
 import hashlib
-import json
 import math
-import os
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 import torch
 
 from goalgrasp.data.sequence import SPLITS
-from goalgrasp.objects import BUILTIN_OBJECTS, ObjectMesh, builtin_object, load_object
+from goalgrasp.objects import ObjectMesh
+from goalgrasp.objects.catalogue import ObjectEntry, load_pool_object
 
 __all__ = [
     "AGE",
     "EDGE_INSET_M",
     "GENDER",
-    "HAND_OBJECT_SIZE_M",
     "HIGH_TABLE_SIZE_M",
     "HIGH_TOP_M",
     "LOW_SHARE",
@@ -62,11 +61,7 @@ __all__ = [
     "STATURE_M",
     "VALIDATION_BUILTINS",
     "WEIGHT",
-    "ObjectEntry",
     "Scene",
-    "builtin_pool",
-    "list_gso_objects",
-    "load_pool_object",
     "object_split",
     "sample_scene",
     "sample_shapes",
@@ -97,8 +92,6 @@ AGE = (0.67, 0.85)
 MUSCLE = (0.2, 0.8)
 WEIGHT = (0.2, 0.8)
 PROPORTIONS = (0.3, 0.7)
-#: Longest side of an object one hand grasps, meters (every shipped GSO object fits).
-HAND_OBJECT_SIZE_M = (0.02, 0.30)
 #: Built-in objects held back for validation.
 VALIDATION_BUILTINS = ("wineglass", "banana")
 
@@ -110,15 +103,6 @@ _TARGET_MARGIN_M = 0.001  # targets 1 mm inside STATURE_M so solutions stay insi
 _CHUNK = 64
 # Inward edge normals (the approach direction) of the four table sides.
 _SIDES = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
-
-
-class ObjectEntry(NamedTuple):
-    """One object of a pool: ``source`` (``"gso:NAME"`` / ``"builtin:NAME"``), ``name``, and
-    ``path`` to its mesh file (None for built-ins)."""
-
-    source: str
-    name: str
-    path: Path | None
 
 
 @dataclass(frozen=True, eq=False)
@@ -221,49 +205,6 @@ def object_split(source: str, name: str | None = None) -> str:
     if name is None:
         name = source.removeprefix("gso:") if source.startswith("gso:") else Path(source).stem
     return split_of(name)
-
-
-def builtin_pool() -> list[ObjectEntry]:
-    """All built-in objects as a pool (``path`` None); splits by :func:`object_split`."""
-    return [ObjectEntry(f"builtin:{name}", name, None) for name in BUILTIN_OBJECTS]
-
-
-def list_gso_objects(gso_dir: str | os.PathLike[str]) -> list[ObjectEntry]:
-    """The hand-sized GSO objects of a folder, sorted by name.
-
-    Reads ``index.json`` (a list of ``{"name", "extents", ...}``) and keeps the entries whose
-    ``NAME.ply`` exists and whose longest side lies in :data:`HAND_OBJECT_SIZE_M`.
-
-    Raises:
-        FileNotFoundError: no folder or no ``index.json`` in it.
-        ValueError: ``index.json`` is not a list of objects with names and extents.
-    """
-    root = Path(gso_dir)
-    index = root / "index.json"
-    if not index.is_file():
-        raise FileNotFoundError(
-            f"no GSO index {str(index)!r}; pass the folder holding index.json and the .ply meshes."
-        )
-    try:
-        entries = json.loads(index.read_text())
-        rows = [(str(e["name"]), max(float(x) for x in e["extents"])) for e in entries]
-    except (ValueError, TypeError, KeyError) as exc:
-        raise ValueError(
-            f"{str(index)!r}: expected a JSON list of objects with 'name' and 'extents' ({exc})."
-        ) from exc
-    pool = []
-    for name, longest in sorted(rows):
-        path = root / f"{name}.ply"
-        if HAND_OBJECT_SIZE_M[0] <= longest <= HAND_OBJECT_SIZE_M[1] and path.is_file():
-            pool.append(ObjectEntry(f"gso:{name}", name, path))
-    return pool
-
-
-def load_pool_object(entry: ObjectEntry) -> ObjectMesh:
-    """The canonical mesh of a pool entry (built-in or file)."""
-    if entry.path is None:
-        return builtin_object(entry.source.removeprefix("builtin:"))
-    return load_object(entry.path, name=entry.name)
 
 
 # ----------------------------------------------------------------------------- body shapes
@@ -453,7 +394,8 @@ def scene_stream(
     depend on the batch. Each object's split is :func:`object_split`.
 
     Args:
-        objects: the pool (:func:`list_gso_objects`, :func:`builtin_pool`, or both).
+        objects: the pool (:func:`~goalgrasp.objects.catalogue.list_gso_objects`,
+            :func:`~goalgrasp.objects.catalogue.builtin_pool`, or both).
         n: number of scenes.
         seed: non-negative stream seed.
         body: the Anny body model.
