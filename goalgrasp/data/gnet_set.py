@@ -50,7 +50,7 @@ import torch
 from tqdm import tqdm
 
 from goalgrasp.body import BodyModel
-from goalgrasp.data.sequence import GSO_DIR_ENV, Sequence, load_sequence, resolve_object
+from goalgrasp.data.sequence import Sequence, load_sequence, resolve_object
 from goalgrasp.data.shards import (
     ShardedSplit,
     atomic_write,
@@ -63,7 +63,8 @@ from goalgrasp.features import (
     points_to_frame,
     pose_to_frame,
 )
-from goalgrasp.objects import BPSBasis, ObjectMesh, ObjectSurface, sample_surface
+from goalgrasp.objects import BPSBasis, ObjectMesh, ObjectSurface, PosedSurfaces, sample_surface
+from goalgrasp.objects.catalogue import find_gso_dir
 
 __all__ = [
     "FEATURES_VERSION",
@@ -73,7 +74,6 @@ __all__ = [
     "ShardSampler",
     "approach_frame",
     "build_gnet_features",
-    "find_gso_dir",
     "grasp_features",
     "hand_sample_positions",
     "object_centre_local",
@@ -167,15 +167,6 @@ class GraspObject:
         self.centre = torch.as_tensor(object_centre_local(obj), dtype=torch.float32)
 
 
-def _nearest_offsets(data: GraspObject, points: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
-    """(B, P, 3) vectors from ``points`` (B, P, 3, frame) to the nearest surface point of the
-    object posed by ``pose`` (B, 4, 4, object-to-frame)."""
-    rot, trans = pose[:, :3, :3], pose[:, :3, 3]
-    local = (points - trans[:, None]) @ rot
-    near = data.surface.nearest(local).points
-    return (near - local) @ rot.transpose(1, 2)
-
-
 @torch.no_grad()
 def grasp_features(
     body: BodyModel,
@@ -220,7 +211,7 @@ def grasp_features(
     head = head_direction(verts[:, n_body:], torch.tensor([0, 1]))
     hand_pos = hand_sample_positions(body)
 
-    body_off = torch.empty_like(body_v)
+    body_off = PosedSurfaces([o.surface for o in objects], opose_f).nearest(body_v).offsets
     samples = torch.empty(len(sequences), objects[0].samples.shape[0], 3)
     by_object: dict[int, list[int]] = {}
     for i, o in enumerate(objects):
@@ -228,7 +219,6 @@ def grasp_features(
     for rows in by_object.values():
         data = objects[rows[0]]
         sel = torch.tensor(rows)
-        body_off[sel] = _nearest_offsets(data, body_v[sel], opose_f[sel])
         pts = data.samples[None] @ opose_f[sel, :3, :3].transpose(1, 2) + opose_f[sel, None, :3, 3]
         samples[sel] = pts
     return {
@@ -259,27 +249,6 @@ def hand_sample_positions(body: BodyModel) -> torch.Tensor:
 
 
 # --- building the shards ----------------------------------------------------------------------
-def find_gso_dir(data_dir: str | os.PathLike[str], gso_dir: str | os.PathLike[str] | None = None
-                 ) -> str | None:
-    """``gso_dir``, else ``$GOALGRASP_GSO_DIR``, else the ``objects`` folder named by the
-    corpus' ``config.json`` (in ``data_dir`` or its two parents), else None."""
-    data_dir = Path(data_dir)
-    if gso_dir is not None:
-        return os.fspath(gso_dir)
-    if os.environ.get(GSO_DIR_ENV):
-        return os.environ[GSO_DIR_ENV]
-    for folder in [data_dir, *data_dir.parents][:3]:
-        config = folder / "config.json"
-        if config.is_file():
-            try:
-                objects = json.loads(config.read_text()).get("objects")
-            except (json.JSONDecodeError, AttributeError):
-                continue
-            if isinstance(objects, str) and Path(objects).is_dir():
-                return objects
-    return None
-
-
 def build_gnet_features(
     data_dir: str | os.PathLike[str],
     out_dir: str | os.PathLike[str],
