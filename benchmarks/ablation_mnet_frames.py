@@ -22,17 +22,12 @@ from pathlib import Path
 import torch
 
 from goalgrasp.body import create_body
-from goalgrasp.data.mnet_set import (
-    GoalContext,
-    MNetFeatureConfig,
-    MNetWindowDataset,
-    build_mnet_features,
-    region_positions,
-)
+from goalgrasp.data.mnet_set import MNetWindowDataset, build_mnet_features
 from goalgrasp.evaluate.metrics import rotation_error
-from goalgrasp.models.blocks import rot6d_to_rotmat
+from goalgrasp.features import GoalContext, MNetFeatureConfig, region_positions
 from goalgrasp.models.mnet import MNetConfig
 from goalgrasp.rollout import MotionModel, predict_frames
+from goalgrasp.rotations import rot6d_to_rotmat
 from goalgrasp.train.loop import TrainConfig
 from goalgrasp.train.mnet import MNetTrainConfig, train_mnet
 

@@ -22,10 +22,10 @@ import torch
 
 from goalgrasp.body import create_body
 from goalgrasp.goal_grasp import GoalGraspModel
-from goalgrasp.models import GNet, GNetConfig
+from goalgrasp.models import Checkpoint, GNet, GNetConfig
 from goalgrasp.objects import BPSBasis, builtin_object, place_object
 from goalgrasp.refine import GNetRefineConfig
-from goalgrasp.train.checkpoint import Checkpoint, save_checkpoint
+from goalgrasp.train.checkpoint import save_checkpoint
 
 
 def _random_model(body) -> GoalGraspModel:

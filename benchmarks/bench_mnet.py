@@ -26,7 +26,7 @@ import time
 import torch
 
 from goalgrasp.body import create_body, standing_pose
-from goalgrasp.data.mnet_set import (
+from goalgrasp.features import (
     MNetFeatureConfig,
     goal_context,
     repeat_rest,

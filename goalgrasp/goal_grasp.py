@@ -6,10 +6,11 @@
     grasps.rotations, grasps.translation           # (8, J, 3, 3), (8, 3): body(...) inputs
 
 Conventions (DESIGN §2): world frame, right-handed, +z up, ground z = 0, meters, radians. GNet
-works in the *approach frame* (:mod:`goalgrasp.data.gnet_set`): the object centre at x = y = 0,
-the direction from the person towards the object along +x. That direction is what the caller
-gives: ``start_position`` (where the person starts, the usual case) or ``approach`` (a
-horizontal direction); with neither, the person comes along world +x (from the -x side).
+works in the *approach frame* (:func:`goalgrasp.features.approach_frame`): the object centre
+at x = y = 0, the direction from the person towards the object along +x. That direction is
+what the caller gives: ``start_position`` (where the person starts, the usual case) or
+``approach`` (a horizontal direction); with neither, the person comes along world +x (from
+the -x side).
 Results are mapped back to the world.
 """
 
@@ -25,14 +26,13 @@ import numpy as np
 import torch
 
 from goalgrasp.body import BodyModel
-from goalgrasp.data.gnet_set import approach_frame, object_centre_local
-from goalgrasp.features import points_to_frame
+from goalgrasp.features import approach_frame, object_centre_local, points_to_frame
 from goalgrasp.models.gnet import GNet, GNetConfig
+from goalgrasp.models.loading import load_trained
 from goalgrasp.objects import BPSBasis, ObjectMesh, ObjectSurface, place_object, sample_surface
 from goalgrasp.objects.sdf_grid import SDFGrid
 from goalgrasp.refine.gnet_refine import GNetRefineConfig, refine_grasps
 from goalgrasp.refine.hand_contact import FingerSettleConfig, settle_fingers
-from goalgrasp.train.checkpoint import load_trained
 
 __all__ = ["DEFAULT_WEIGHTS", "GoalGrasps", "GoalGraspModel"]
 

@@ -51,6 +51,7 @@ import numpy as np
 import torch
 
 from goalgrasp._npz import canonical_json, write_npz_atomic
+from goalgrasp.rotations import heading_angle
 
 if TYPE_CHECKING:
     from goalgrasp.body.base import BodyModel
@@ -163,10 +164,11 @@ class Motion:
 
     def heading(self, frame: int) -> float:
         """Body heading at ``frame``: radians about +z from world +x, counter-clockwise (the
-        root's forward, rest-frame -y, projected on the ground; 0 when it points straight up
-        or down)."""
-        forward = self.rotations[frame, 0].astype(np.float64) @ np.array([0.0, -1.0, 0.0])
-        return float(math.atan2(forward[1], forward[0]))
+        root's forward, rest-frame -y, projected on the ground; when it points straight up or
+        down, the fallback on the body's up direction of
+        :func:`goalgrasp.rotations.heading_angle`)."""
+        root = torch.from_numpy(self.rotations[frame, 0].astype(np.float64))
+        return float(heading_angle(root))
 
     def validate(self, label: str = "motion") -> None:
         """Check dtypes, shapes, sizes, index ranges, finiteness and rotations.

@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from goalgrasp.body import BodyModel, create_body, standing_pose
-from goalgrasp.data.mnet_set import goal_context
+from goalgrasp.features import goal_context
 from goalgrasp.goal_grasp import GoalGraspModel
 from goalgrasp.motion import Motion
 from goalgrasp.objects import ObjectMesh, builtin_object, is_builtin, load_object, place_object

@@ -5,7 +5,7 @@
     result = rollout(model, start_rot, start_trans, shape, goal, surfaces, object_poses)
 
 Each step (DESIGN §7): the window of every unfinished motion is expressed in its current
-frame's body frame (:func:`goalgrasp.data.mnet_set.window_inputs`; before the first frame the
+frame's body frame (:func:`goalgrasp.features.window_inputs`; before the first frame the
 start pose is repeated, so the start has zero velocity), MNet predicts F frames, they are
 composed with the current pose (``R_f = R_c ΔR``, ``t_f = t_c + R Δt``), mapped back to the
 world and appended, and the last one becomes the current frame. A motion stops at the first
@@ -32,16 +32,16 @@ from tqdm import tqdm
 
 from goalgrasp._checks import check_shape
 from goalgrasp.body import BodyModel
-from goalgrasp.data.mnet_set import (
+from goalgrasp.features import (
     GoalContext,
     MNetFeatureConfig,
     region_positions,
     repeat_rest,
     window_inputs,
 )
+from goalgrasp.models.loading import load_trained
 from goalgrasp.models.mnet import MNet, MNetConfig
 from goalgrasp.objects import BPSBasis, ObjectSurface
-from goalgrasp.train.checkpoint import load_trained
 
 __all__ = ["DEFAULT_MNET_WEIGHTS", "STOP_REASONS", "MotionModel", "RolloutConfig", "RolloutResult",
            "object_distances", "predict_frames", "rollout"]
@@ -187,7 +187,7 @@ def rollout(
         model: the MNet and its body model.
         start_rotations: (B, J, 3, 3) start poses; start_translation: (B, 3) meters.
         shape: (B, S) body shapes.
-        goal: the B goal grasps (:func:`goalgrasp.data.mnet_set.goal_context`).
+        goal: the B goal grasps (:func:`goalgrasp.features.goal_context`).
         surfaces: one canonical object surface per motion (the same object may repeat), or
             None: then reaching needs only the goal distance.
         object_poses: (B, 4, 4) object-to-world transforms (with ``surfaces``).

@@ -1,4 +1,5 @@
-"""Tests for goalgrasp.features: offsets, attention, head direction, body frame, heading."""
+"""Tests for goalgrasp.features: offsets, attention, head direction, body frame, approach frame,
+window inputs."""
 
 from __future__ import annotations
 
@@ -9,14 +10,11 @@ import roma
 import torch
 
 from goalgrasp.features import (
-    HEADING_EPS,
+    approach_frame,
     body_frame,
     directions_from_frame,
     directions_to_frame,
     head_direction,
-    heading_angle,
-    heading_direction,
-    heading_rotation,
     interaction_attention,
     nearest_indices,
     nearest_offsets,
@@ -25,6 +23,7 @@ from goalgrasp.features import (
     pose_from_frame,
     pose_to_frame,
 )
+from goalgrasp.rotations import heading_angle, heading_rotation, rotz
 
 
 def assert_close(actual: torch.Tensor, expected: torch.Tensor, atol: float = 1e-10) -> None:
@@ -91,18 +90,7 @@ def test_head_direction_unit_front_minus_back() -> None:
         head_direction(v, torch.tensor([1, 2, 3]))
 
 
-# --- heading ----------------------------------------------------------------------------------
-def test_heading_rotation_roundtrip_and_rest_pose() -> None:
-    angles = torch.linspace(-3.0, 3.0, 13, dtype=torch.float64)
-    assert_close(heading_angle(heading_rotation(angles)), angles, atol=1e-12)
-    # the rest body faces -y: heading -pi/2; heading 0 needs a +90 degree turn about z
-    assert_close(heading_angle(torch.eye(3, dtype=torch.float64)[None]),
-                 torch.tensor([-math.pi / 2], dtype=torch.float64))
-    forward = heading_rotation(torch.zeros(1, dtype=torch.float64))[0] @ torch.tensor(
-        [0.0, -1.0, 0.0], dtype=torch.float64)
-    assert_close(forward, torch.tensor([1.0, 0.0, 0.0]))
-
-
+# --- body frame -----------------------------------------------------------------------------
 def test_body_facing_plus_x_frame_axes() -> None:
     rot = heading_rotation(torch.zeros(1, dtype=torch.float64))
     pos = torch.tensor([[2.0, 3.0, 0.9]], dtype=torch.float64)
@@ -126,20 +114,11 @@ def test_body_frame_of_heading_rotation_is_rz() -> None:
     assert_close(torch.det(R), torch.ones(2))
 
 
-def test_heading_fallback_when_lying_down() -> None:
-    # tip the rest body backwards (about +x) by 90 degrees: forward points up, head points +y
+def test_body_frame_of_a_lying_body_is_finite() -> None:
     lying = roma.rotvec_to_rotmat(torch.tensor([[-math.pi / 2, 0.0, 0.0]], dtype=torch.float64))
-    assert_close(-lying[0, :, 1], torch.tensor([0.0, 0.0, 1.0]))
-    h = heading_direction(lying)
-    assert_close(h, torch.tensor([[0.0, -1.0, 0.0]]))  # the limit of the tipping motion
-    almost = roma.rotvec_to_rotmat(torch.tensor([[-math.pi / 2 + 1e-3, 0.0, 0.0]],
-                                                dtype=torch.float64))
-    assert_close(heading_direction(almost), h, atol=1e-9)
-    face_down = roma.rotvec_to_rotmat(torch.tensor([[math.pi / 2, 0.0, 0.0]],
-                                                   dtype=torch.float64))
-    assert_close(heading_direction(face_down), h)
-    assert HEADING_EPS > 0
-    assert torch.isfinite(body_frame(lying, torch.zeros(1, 3, dtype=torch.float64))[0]).all()
+    R, _ = body_frame(lying, torch.zeros(1, 3, dtype=torch.float64))
+    assert_close(R[0, :, 0], torch.tensor([0.0, -1.0, 0.0]))  # the heading's fallback
+    assert_close(torch.det(R), torch.ones(1))
 
 
 # --- round trips ------------------------------------------------------------------------------
@@ -182,4 +161,22 @@ def test_frame_float32_and_bad_shapes() -> None:
     with pytest.raises(ValueError, match=r"root_rotation must have shape \(2, \.\.\., 3, 3\)"):
         pose_to_frame(torch.zeros(2, 3, 3, 2), torch.zeros(2, 3), R, origin)
     with pytest.raises(ValueError, match="root_rotation must have shape"):
-        heading_angle(torch.zeros(3))
+        body_frame(torch.zeros(2, 3), torch.zeros(2, 3))
+
+
+# --- approach frame ---------------------------------------------------------------------------
+def test_approach_frame_is_rz_of_the_direction_and_checks_its_inputs() -> None:
+    centre = torch.tensor([[1.0, 2.0, 0.8], [-0.5, 0.0, 1.0]], dtype=torch.float64)
+    direction = torch.tensor([[0.0, 2.0], [-1.0, -1.0]], dtype=torch.float64)
+    R, origin, yaw = approach_frame(centre, direction)
+    assert_close(yaw, torch.tensor([math.pi / 2, -3 * math.pi / 4], dtype=torch.float64), 1e-12)
+    assert_close(R, rotz(yaw), 0.0)
+    assert_close(origin, torch.tensor([[1.0, 2.0, 0.0], [-0.5, 0.0, 0.0]]))
+    # the direction becomes +x in the frame
+    d3 = torch.cat([direction, torch.zeros(2, 1, dtype=torch.float64)], 1)
+    local = directions_to_frame(d3[:, None], R)[:, 0]
+    assert_close(local / local.norm(dim=-1, keepdim=True), torch.tensor([[1.0, 0, 0]] * 2))
+    with pytest.raises(ValueError, match="zero length"):
+        approach_frame(centre, torch.zeros(2, 2, dtype=torch.float64))
+    with pytest.raises(ValueError, match=r"shapes \(B, 3\) and \(B, 2\)"):
+        approach_frame(centre, torch.zeros(2, 3, dtype=torch.float64))

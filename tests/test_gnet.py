@@ -31,11 +31,11 @@ from goalgrasp.data.gnet_set import (
     grasp_features,
 )
 from goalgrasp.goal_grasp import GoalGraspModel
-from goalgrasp.models import GNet, GNetConfig, ResBlock, rot6d_to_rotmat, rotmat_to_6d
+from goalgrasp.models import GNet, GNetConfig, ResBlock, load_checkpoint
 from goalgrasp.objects import BPSBasis, ObjectSurface, builtin_object, place_object
 from goalgrasp.objects.sdf_grid import SDFGrid
 from goalgrasp.refine import GNetRefineConfig, grid_offsets, refine_grasps
-from goalgrasp.train import TrainConfig, export_weights, load_checkpoint, save_checkpoint
+from goalgrasp.train import TrainConfig, export_weights, save_checkpoint
 from goalgrasp.train.gnet import GNetLossConfig, GNetTask, GNetTrainConfig, train_gnet
 from tests.conftest import assert_close
 
@@ -98,9 +98,7 @@ def _batch(dataset, n=8):
 
 
 # --- model ------------------------------------------------------------------------------------
-def test_6d_round_trip_and_resblock_checks():
-    rot = roma.random_rotmat(10, generator=torch.Generator().manual_seed(0))
-    assert_close(rot6d_to_rotmat(rotmat_to_6d(rot)), rot, 1e-5, "6D round trip")
+def test_resblock_checks():
     block = ResBlock(8, 4, extra_features=3)
     assert block(torch.randn(5, 8), torch.randn(5, 3)).shape == (5, 4)
     with pytest.raises(ValueError, match="extra features"):

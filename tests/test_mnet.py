@@ -18,17 +18,17 @@ import torch
 
 from goalgrasp.body import standing_pose
 from goalgrasp.data import Sequence, save_sequence
-from goalgrasp.data.gnet_set import object_centre_local
-from goalgrasp.data.mnet_set import (
+from goalgrasp.data.mnet_set import MNetWindowDataset, build_mnet_features, collate_windows
+from goalgrasp.evaluate.motion_eval import evaluate_motions, evaluate_rollouts, motion_metrics
+from goalgrasp.features import (
     MNetFeatureConfig,
-    MNetWindowDataset,
-    build_mnet_features,
-    collate_windows,
+    WindowInputs,
     goal_context,
+    object_centre_local,
     region_positions,
 )
-from goalgrasp.evaluate.motion_eval import evaluate_motions, evaluate_rollouts, motion_metrics
 from goalgrasp.goal_grasp import GoalGraspModel
+from goalgrasp.models import load_checkpoint
 from goalgrasp.models.gnet import GNet, GNetConfig
 from goalgrasp.models.mnet import MNet, MNetConfig, MNetOutput
 from goalgrasp.objects import BPSBasis, ObjectSurface, builtin_object, place_object
@@ -37,7 +37,7 @@ from goalgrasp.refine.foot_contact import leg_joint_ids
 from goalgrasp.refine.gnet_refine import GNetRefineConfig
 from goalgrasp.refine.mnet_refine import MNetRefineConfig, refine_motions
 from goalgrasp.rollout import MotionModel, RolloutConfig, rollout
-from goalgrasp.train import load_checkpoint, save_checkpoint
+from goalgrasp.train import save_checkpoint
 from goalgrasp.train.mnet import MNetLossConfig, MNetTask, build_mnet, main, output_statistics
 from tests.conftest import assert_close
 
@@ -119,12 +119,19 @@ def test_default_mnet_fits_the_weights_budget_and_frames_are_configurable():
     for frames in (1, 5, 10):
         small = MNet(MNetConfig(width=16, frame_width=8, future_frames=frames, n_bps=8)).eval()
         inputs = {k: torch.zeros(2, *s) for k, s in small.config.input_shapes().items()}
-        out = small(inputs)
+        out = small(WindowInputs.from_dict(inputs))
         assert out.rotations.shape == (2, frames, 76, 3, 3)
         assert out.vertex_offsets.shape == (2, frames, 400, 3)
         assert out.hand_offsets.shape == (2, frames, 99, 3)
     with pytest.raises(ValueError, match="goal_bps must have shape"):
-        small({**inputs, "goal_bps": torch.zeros(2, 7, 3)})
+        small(WindowInputs.from_dict({**inputs, "goal_bps": torch.zeros(2, 7, 3)}))
+    with pytest.raises(TypeError, match="must be a WindowInputs"):
+        small(inputs)
+    with pytest.raises(ValueError, match=r"window inputs lack \['goal_bps'\]"):
+        WindowInputs.from_dict({k: v for k, v in inputs.items() if k != "goal_bps"})
+    goal_free = WindowInputs.from_dict({k: v for k, v in inputs.items() if k != "goal_root"})
+    with pytest.raises(ValueError, match=r"MNet inputs lack \['goal_root'\]"):
+        small(goal_free)
 
 
 # --- windows ----------------------------------------------------------------------------------
@@ -162,7 +169,9 @@ def test_composed_targets_reproduce_the_future_vertices(train_set, anny_body):
     batch = train_set.__getitems__(list(range(0, 40, 5)))
     task = MNetTask(anny_body, MNetLossConfig(), torch.device("cpu"))
 
-    def truth(b):
+    def truth(inputs):
+        assert isinstance(inputs, WindowInputs)
+        b = batch
         return MNetOutput(rotations=b["target_rotations"], pose6d=None,
                           translation=b["target_translation"],
                           vertex_offsets=b["target_vertices"] - b["vertices"][:, None],
@@ -206,11 +215,11 @@ def test_train_cli_writes_checkpoints_and_the_round_trip_is_exact(tmp_path, run,
     model = MotionModel.load(run / "checkpoints" / "latest.pt", body=anny_body)
     windows = MNetWindowDataset(run / "features", "validation", MNetFeatureConfig(), anny_body)
     batch = windows.__getitems__([0, 3, 7])
-    out1 = model.net(batch)
+    out1 = model.net(WindowInputs.from_dict(batch))
     ckpt = load_checkpoint(run / "checkpoints" / "latest.pt", kind="mnet")
     assert ckpt.extra["features"]["bps_points"] == 1024 and ckpt.epoch == 1
     save_checkpoint(tmp_path / "copy.pt", ckpt)
-    out2 = MotionModel.load(tmp_path / "copy.pt", body=anny_body).net(batch)
+    out2 = MotionModel.load(tmp_path / "copy.pt", body=anny_body).net(WindowInputs.from_dict(batch))
     assert torch.equal(out1.translation, out2.translation)
     assert torch.equal(out1.vertex_offsets, out2.vertex_offsets)
     with pytest.raises(ValueError, match="holds a 'mnet' network, not 'gnet'"):

@@ -5,7 +5,7 @@ import math
 import pytest
 import torch
 
-from goalgrasp.body.standing import heading_rotation, standing_pose
+from goalgrasp.body.standing import standing_pose
 
 
 def _shapes(body):
@@ -47,13 +47,6 @@ def test_arms_hang_beside_the_body(anny_body):
         assert bool(((wrist[:, 2] - hip[:, 2]).abs() < 0.2).all())    # hands near the hips
         lateral = wrist[:, 0] - hip[:, 0]
         assert bool((lateral * (1 if side == "L" else -1) > 0).all())  # outside the thigh
-
-
-def test_heading_rotation_faces_plus_x_at_zero():
-    forward = torch.tensor([0.0, -1.0, 0.0])
-    r = heading_rotation(torch.tensor([0.0, math.pi / 2]))
-    assert torch.allclose(r[0] @ forward, torch.tensor([1.0, 0.0, 0.0]), atol=1e-6)
-    assert torch.allclose(r[1] @ forward, torch.tensor([0.0, 1.0, 0.0]), atol=1e-6)
 
 
 def test_bad_position_shape(anny_body):

@@ -14,7 +14,7 @@ import torch
 from goalgrasp.body.base import FORWARD, UP, BodyModel, BodyOutput, RestState
 from goalgrasp.body.limits import JointLimits, joint_limits
 from goalgrasp.body.regions import VertexRegions
-from goalgrasp.body.standing import heading_rotation, standing_pose
+from goalgrasp.body.standing import standing_pose
 
 __all__ = [
     "BACKENDS",
@@ -26,7 +26,6 @@ __all__ = [
     "RestState",
     "VertexRegions",
     "create_body",
-    "heading_rotation",
     "joint_limits",
     "standing_pose",
 ]

@@ -76,6 +76,7 @@ from goalgrasp.body.limits_tables import (
     SMPLX_HANDS,
     SMPLX_TABLE,
 )
+from goalgrasp.rotations import rotation_between
 
 __all__ = [
     "ANGLE_NAMES",
@@ -297,13 +298,8 @@ def _unit(v: torch.Tensor) -> torch.Tensor:
 
 
 def _between(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """(3, 3) smallest rotation taking direction a to direction b."""
-    a, b = _unit(a), _unit(b)
-    axis = torch.linalg.cross(a, b)
-    sin = axis.norm()
-    if float(sin) < 1e-12:
-        return torch.eye(3, dtype=a.dtype)
-    return roma.rotvec_to_rotmat(axis / sin * torch.atan2(sin, a @ b))
+    """(3, 3) smallest rotation taking direction a to direction b (any lengths > 0)."""
+    return rotation_between(_unit(a), _unit(b))
 
 
 def _side(name: str) -> str | None:

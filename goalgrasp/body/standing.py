@@ -5,8 +5,9 @@ The pose: the backend's identity (reference) pose with the arms lowered beside t
 :data:`ARM_FORWARD` forward) and the elbows slightly bent (:data:`ELBOW_FLEX`); the lowest
 sole vertex touches z = 0; the root stands above ``position`` and the body faces ``heading``.
 
-Heading convention (CLI and everywhere): radians about +z, 0 = facing +x, counter-clockwise.
-Every backend's rest body faces -y, so heading 0 is a +90° turn of the root about z.
+Heading convention (CLI and everywhere, :mod:`goalgrasp.rotations`): radians about +z,
+0 = facing +x, counter-clockwise. Every backend's rest body faces -y, so heading 0 is a +90°
+turn of the root about z (:func:`goalgrasp.rotations.heading_rotation`).
 """
 
 from __future__ import annotations
@@ -18,41 +19,13 @@ import torch
 
 from goalgrasp._checks import check_shape
 from goalgrasp.body.base import FORWARD, BodyModel
+from goalgrasp.rotations import heading_rotation, rotation_between
 
-__all__ = ["standing_pose", "heading_rotation", "rotation_between", "ARM_ABDUCTION",
-           "ARM_FORWARD", "ELBOW_FLEX"]
+__all__ = ["standing_pose", "ARM_ABDUCTION", "ARM_FORWARD", "ELBOW_FLEX"]
 
 ARM_ABDUCTION = math.radians(9.0)
 ARM_FORWARD = math.radians(4.0)
 ELBOW_FLEX = math.radians(14.0)
-
-
-def heading_rotation(heading: torch.Tensor) -> torch.Tensor:
-    """Root rotation about +z that makes a rest-pose body (facing -y) face ``heading``.
-
-    ``Rz(heading + pi/2)``; ``features.heading_angle`` inverts it (modulo 2 pi).
-
-    Args:
-        heading: (...) angles in radians (0 = facing +x, counter-clockwise).
-    Returns:
-        (..., 3, 3) rotation matrices.
-    """
-    if not isinstance(heading, torch.Tensor):
-        raise TypeError(f"heading must be a torch.Tensor, got {type(heading).__name__}.")
-    angle = heading + math.pi / 2
-    rotvec = torch.stack([torch.zeros_like(angle), torch.zeros_like(angle), angle], dim=-1)
-    return roma.rotvec_to_rotmat(rotvec)
-
-
-def rotation_between(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """(..., 3, 3) smallest rotations taking unit vectors a (..., 3) to unit vectors b (..., 3)
-    (broadcast)."""
-    a, b = torch.broadcast_tensors(a, b)
-    axis = torch.linalg.cross(a, b)
-    sin = axis.norm(dim=-1, keepdim=True)
-    cos = (a * b).sum(-1, keepdim=True)
-    angle = torch.atan2(sin, cos)
-    return roma.rotvec_to_rotmat(axis / sin.clamp(min=1e-9) * angle)
 
 
 def _arm_pose(body: BodyModel, rotations: torch.Tensor, joints: torch.Tensor) -> None:

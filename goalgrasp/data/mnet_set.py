@@ -10,37 +10,17 @@ starts from a padded start pose), the ``future_frames`` frames after ``c`` (late
 the goal frame repeated, the motion ends there) and the goal frame ``g`` itself. Windows are
 taken at ``c = 0, stride, 2 stride, ... < g`` (the paper: stride 1).
 
-**Frame.** Everything is expressed in the current frame's body frame
-(:func:`goalgrasp.features.body_frame`: x forward on the ground, y left, z up, origin under the
-root; ``local = R^T (world - origin)``), so a motion turned about +z or moved on the ground
-gives the same window. The root rotation becomes ``R^T R_root``; the other joints are local.
+**Inputs**: those of :func:`goalgrasp.features.window_inputs` (a
+:class:`~goalgrasp.features.WindowInputs`, in the current frame's body frame), against the
+goal of :func:`goalgrasp.features.goal_context`, with the settings of
+:class:`~goalgrasp.features.MNetFeatureConfig`.
 
-**Inputs** (float32, meters; N = 400 body-sample, H = 99 right-hand-sample vertices, K basis
-points, P = ``past_frames``):
-
-- ``past_pose`` (P, J, 6): 6D rotations of the last P frames (the current one last);
-- ``past_translation`` (P, 3): their root positions;
-- ``shape`` (S,);
-- ``vertices`` (N, 3): the current body-sample vertices; ``velocities`` (N, 3): their
-  velocity, m/s (current minus previous frame, times fps; zero at frame 0);
-- ``hand_to_goal`` (H, 3): vectors from the current right-hand vertices to the goal's, and
-  ``hand_attention`` (H,): ``exp(-w |hand_to_goal|)`` (w = ``attention``, 5 per meter);
-- ``goal_bps`` (K, 3): for each basis point around the object centre, the vector to the
-  nearest goal-pose hand vertex. The basis is oriented in the *goal* frame's body frame (so it
-  is computed once per motion) and the vectors are then rotated into the current frame;
-- with ``goal_body`` (our addition, default on): ``goal_offsets`` (N, 3), vectors from the
-  current body-sample vertices to the goal's, and ``goal_root`` (9,), the goal root's 6D
-  rotation and position. The hand inputs alone do not say where the feet and the rest of the
-  body must end, yet the roll-out must end at the GNet goal pose;
-- ``current_rotations`` (J, 3, 3): the current frame's rotations (root in the frame), for
-  composing the predictions (not a network input).
-
-**Targets** (F = ``future_frames``): ``target_rotations`` (F, J, 3, 3) pose change
-``R_c^T R_f`` of every joint (for the root: of its world orientation, which equals that of its
-frame orientation); ``target_translation`` (F, 3) root translation change ``R^T (t_f - t_c)``;
-``target_vertices`` (F, N, 3) the future body-sample vertices (vertex offsets = these minus
-``vertices``); ``target_hand_goal`` (F, H, 3) the future hand-to-goal vectors (their change =
-these minus ``hand_to_goal``).
+**Targets** (F = ``future_frames``; in the current body frame, like the inputs):
+``target_rotations`` (F, J, 3, 3) pose change ``R_c^T R_f`` of every joint (for the root: of
+its world orientation, which equals that of its frame orientation); ``target_translation``
+(F, 3) root translation change ``R^T (t_f - t_c)``; ``target_vertices`` (F, N, 3) the future
+body-sample vertices (vertex offsets = these minus ``vertices``); ``target_hand_goal``
+(F, H, 3) the future hand-to-goal vectors (their change = these minus ``hand_to_goal``).
 
 **Storage.** Windows overlap 21-fold, so the shards hold per-frame quantities (rotations,
 translations, skinned body-sample vertices in the world) and per-sequence ones (shape, goal
@@ -52,11 +32,9 @@ BPS, object centre), and :class:`MNetWindowDataset` assembles a batch of windows
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import warnings
 from collections.abc import Sequence as SequenceABC
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -64,10 +42,8 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from goalgrasp._checks import check_shape
-from goalgrasp._config import DictConfig
-from goalgrasp.body import BodyModel, RestState
-from goalgrasp.data.gnet_set import find_gso_dir, object_centre_local, regions_digest
+from goalgrasp.body import BodyModel
+from goalgrasp.data.gnet_set import find_gso_dir, regions_digest
 from goalgrasp.data.sequence import Sequence, load_sequence, resolve_object
 from goalgrasp.data.shards import (
     ShardedSplit,
@@ -76,212 +52,35 @@ from goalgrasp.data.shards import (
     read_index,
     write_index,
 )
-from goalgrasp.features import body_frame, directions_to_frame, points_to_frame
-from goalgrasp.models.blocks import rotmat_to_6d
+from goalgrasp.features import (
+    GoalContext,
+    MNetFeatureConfig,
+    body_frame,
+    directions_to_frame,
+    goal_bps,
+    object_centre_local,
+    points_to_frame,
+    region_positions,
+    window_inputs,
+)
 from goalgrasp.objects import BPSBasis
 
 __all__ = [
-    "INPUT_KEYS",
     "MNET_FEATURES_VERSION",
-    "GoalContext",
-    "MNetFeatureConfig",
     "MNetWindowDataset",
     "build_mnet_features",
     "collate_windows",
-    "goal_context",
-    "region_positions",
-    "repeat_rest",
     "sequence_frames",
-    "window_inputs",
     "window_targets",
 ]
 
 
 MNET_FEATURES_VERSION = 1
-#: The network inputs of a window (``goal_offsets`` and ``goal_root`` only with ``goal_body``).
-INPUT_KEYS = ("past_pose", "past_translation", "shape", "vertices", "velocities",
-              "hand_to_goal", "hand_attention", "goal_bps", "goal_offsets", "goal_root")
 _FRAME_KEYS = ("rotations", "translation", "vertices")
 _SEQ_KEYS = ("shape", "goal_bps", "object_centre", "starts", "lengths")
 
 
-@dataclass
-class MNetFeatureConfig(DictConfig):
-    """Settings of the windows (a change of the stored part rebuilds the shards)."""
-
-    past_frames: int = 5
-    """P: frames of pose and translation the network sees (the current one included)."""
-    future_frames: int = 10
-    """F: future frames of the targets (a network may predict fewer: 1, 5 or 10)."""
-    stride: int = 1
-    """Frames between consecutive windows' current frames (the paper: 1)."""
-    bps_points: int = 1024
-    """Basis points of the goal-hand BPS."""
-    bps_radius: float = 0.15
-    """Radius of the BPS ball around the object centre, meters."""
-    bps_seed: int = 0
-    """Seed of the basis draw."""
-    attention: float = 5.0
-    """w of ``hand_attention = exp(-w |hand_to_goal|)``, per meter."""
-    goal_body: bool = True
-    """Also give the goal body (``goal_offsets``, ``goal_root``; module docstring)."""
-    fps: float = 30.0
-    """Frame rate the sequences must have (velocities are per second)."""
-    shard_size: int = 32
-    """Sequences per shard file."""
-
-    def stored(self) -> dict[str, Any]:
-        """The settings the shards depend on (windows are assembled on the fly)."""
-        return {k: getattr(self, k) for k in ("bps_points", "bps_radius", "bps_seed", "fps",
-                                              "shard_size")}
-
-
-def region_positions(body: BodyModel, ids: torch.Tensor) -> torch.Tensor:
-    """Positions within ``body.regions.body_sample`` of the sample vertices that belong to
-    ``ids`` (e.g. ``right_hand_sample``: all of it; ``right_foot``: the feet's share)."""
-    sample = body.regions.body_sample
-    return torch.nonzero(torch.isin(sample, ids.to(sample.device))).reshape(-1).cpu()
-
-
-def repeat_rest(rest: RestState, times: int, rows: torch.Tensor | None = None) -> RestState:
-    """The rest state of B shapes (or of their ``rows``), each repeated ``times`` in a row,
-    to pose B * ``times`` frames at once."""
-    def rep(x):
-        if x is None:
-            return None
-        return (x if rows is None else x[rows]).repeat_interleave(times, dim=0)
-    return RestState(vertices=rep(rest.vertices), joints=rep(rest.joints),
-                     vertex_ids=rest.vertex_ids, orientations=rep(rest.orientations))
-
-
-# --- the goal --------------------------------------------------------------------------------
-@dataclass
-class GoalContext:
-    """What every window of a motion needs of its goal grasp (world frame, meters).
-
-    Attributes:
-        rotations: (B, J, 3, 3) goal joint rotations.
-        translation: (B, 3) goal root position.
-        vertices: (B, N, 3) goal body-sample vertices.
-        hand: (B, H, 3) goal right-hand-sample vertices.
-        bps: (B, K, 3) vectors from the basis points to the nearest goal-hand vertex, in the
-            goal's body frame (axes ``frame``).
-        frame: (B, 3, 3) the goal's body-frame axes (columns, world coordinates).
-        object_centre: (B, 3) object bounding-box centre.
-    """
-
-    rotations: torch.Tensor
-    translation: torch.Tensor
-    vertices: torch.Tensor
-    hand: torch.Tensor
-    bps: torch.Tensor
-    frame: torch.Tensor
-    object_centre: torch.Tensor
-
-    def index(self, rows: torch.Tensor) -> GoalContext:
-        """The goals of ``rows`` (a LongTensor or bool mask)."""
-        return GoalContext(**{f.name: getattr(self, f.name)[rows]
-                              for f in dataclasses.fields(self)})
-
-
-def goal_bps(bps: BPSBasis, hand: torch.Tensor, frame: torch.Tensor, origin: torch.Tensor,
-             object_centre: torch.Tensor) -> torch.Tensor:
-    """(B, K, 3) goal-hand BPS in the frame ``(frame, origin)``: vectors from the basis points
-    (centred at ``object_centre`` (B, 3), world) to the nearest of ``hand`` (B, H, 3) world."""
-    local = points_to_frame(hand, frame, origin)
-    centre = points_to_frame(object_centre[:, None], frame, origin)[:, 0]
-    return bps.encode_offsets(local, centre)
-
-
-@torch.no_grad()
-def goal_context(
-    body: BodyModel,
-    rotations: torch.Tensor,
-    translation: torch.Tensor,
-    shape: torch.Tensor,
-    object_centre: torch.Tensor,
-    bps: BPSBasis,
-) -> GoalContext:
-    """The :class:`GoalContext` of B goal grasps (world frame).
-
-    Args:
-        body: the body backend.
-        rotations: (B, J, 3, 3) goal rotations; translation: (B, 3) root positions, meters.
-        shape: (B, S) body shapes.
-        object_centre: (B, 3) object bounding-box centres, meters.
-        bps: the basis (``MNetFeatureConfig.bps_points`` points).
-    """
-    batch = rotations.shape[0]
-    check_shape("rotations", rotations, (batch, body.num_joints, 3, 3))
-    check_shape("translation", translation, (batch, 3))
-    check_shape("object_centre", object_centre, (batch, 3))
-    ids = body.regions.body_sample.to(body.device)
-    rest = body.rest(shape.to(body.dtype), ids)
-    verts = body.pose(rest, rotations.to(body.dtype), translation.to(body.dtype)).vertices.float()
-    hand = verts[:, region_positions(body, body.regions.right_hand_sample)]
-    frame, origin = body_frame(rotations[:, 0].float(), translation.float())
-    return GoalContext(rotations=rotations.float(), translation=translation.float(),
-                       vertices=verts, hand=hand,
-                       bps=goal_bps(bps, hand, frame, origin, object_centre.float()),
-                       frame=frame, object_centre=object_centre.float())
-
-
 # --- windows ---------------------------------------------------------------------------------
-def window_inputs(
-    past_rotations: torch.Tensor,
-    past_translation: torch.Tensor,
-    previous_vertices: torch.Tensor,
-    vertices: torch.Tensor,
-    shape: torch.Tensor,
-    goal: GoalContext,
-    hand_positions: torch.Tensor,
-    config: MNetFeatureConfig,
-) -> tuple[dict[str, torch.Tensor], torch.Tensor, torch.Tensor]:
-    """The network inputs of B windows (module docstring), from world-frame quantities.
-
-    Args:
-        past_rotations: (B, P, J, 3, 3) rotations of the last P frames (current last).
-        past_translation: (B, P, 3) their root positions, meters.
-        previous_vertices: (B, N, 3) body-sample vertices of the frame before the current.
-        vertices: (B, N, 3) those of the current frame.
-        shape: (B, S) body shapes.
-        goal: the B goals.
-        hand_positions: (H,) positions of the right-hand sample within the body sample.
-        config: feature settings.
-    Returns:
-        ``(inputs, R, origin)``: name -> (B, ...) float32 tensors (:data:`INPUT_KEYS` and
-        ``current_rotations``) and the current body frame (B, 3, 3), (B, 3).
-    """
-    batch, past = past_rotations.shape[:2]
-    check_shape("past_translation", past_translation, (batch, past, 3))
-    check_shape("vertices", vertices, (batch, None, 3))
-    check_shape("previous_vertices", previous_vertices, tuple(vertices.shape))
-    R, origin = body_frame(past_rotations[:, -1, 0], past_translation[:, -1])
-    rot = past_rotations.clone()
-    rot[:, :, 0] = R.transpose(1, 2)[:, None] @ past_rotations[:, :, 0]
-    cur_v = points_to_frame(vertices, R, origin)
-    hand = cur_v[:, hand_positions]
-    to_goal = points_to_frame(goal.hand, R, origin) - hand
-    bps_world = goal.bps @ goal.frame.transpose(1, 2)
-    inputs = {
-        "past_pose": rotmat_to_6d(rot),
-        "past_translation": points_to_frame(past_translation, R, origin),
-        "shape": shape.float(),
-        "vertices": cur_v,
-        "velocities": directions_to_frame(vertices - previous_vertices, R) * config.fps,
-        "hand_to_goal": to_goal,
-        "hand_attention": torch.exp(-config.attention * to_goal.norm(dim=-1)),
-        "goal_bps": directions_to_frame(bps_world, R),
-        "current_rotations": rot[:, -1],
-    }
-    if config.goal_body:
-        goal_rot = R.transpose(1, 2) @ goal.rotations[:, 0]
-        inputs["goal_offsets"] = points_to_frame(goal.vertices, R, origin) - cur_v
-        inputs["goal_root"] = torch.cat([rotmat_to_6d(goal_rot), points_to_frame(
-            goal.translation[:, None], R, origin)[:, 0]], dim=1)
-    return {k: v.float() for k, v in inputs.items()}, R, origin
-
-
 def window_targets(
     rotations: torch.Tensor,
     future_rotations: torch.Tensor,
@@ -299,8 +98,9 @@ def window_targets(
         rotations: (B, J, 3, 3) current rotations; translation: (B, 3) current root position.
         future_rotations: (B, F, J, 3, 3); future_translation: (B, F, 3);
         future_vertices: (B, F, N, 3) body-sample vertices of the F future frames.
-        goal: the B goals; hand_positions: (H,) as :func:`window_inputs`.
-        R, origin: the current body frame (from :func:`window_inputs`).
+        goal: the B goals; hand_positions: (H,) as
+            :func:`~goalgrasp.features.window_inputs`.
+        R, origin: the current body frame (from :func:`~goalgrasp.features.window_inputs`).
     """
     fut_v = points_to_frame(future_vertices, R, origin)
     goal_hand = points_to_frame(goal.hand, R, origin)
@@ -459,8 +259,9 @@ def _write_shard(out: Path, split: str, items, stat, index) -> None:
 class MNetWindowDataset(ShardedSplit):
     """The windows of one split (module docstring), assembled from shards loaded on demand.
 
-    An item is a dict of float32 tensors: the inputs (:data:`INPUT_KEYS` present for the
-    config, and ``current_rotations``) and the targets. :meth:`__getitems__` assembles a
+    An item is a dict of float32 tensors: the inputs (those of
+    :class:`~goalgrasp.features.WindowInputs` present for the config, and
+    ``current_rotations``) and the targets. :meth:`__getitems__` assembles a
     whole batch at once (``torch.utils.data.DataLoader`` calls it; pass
     :func:`collate_windows`). ``shard_sizes`` (windows per shard) lets the trainer use the
     shard-aware sampler.
@@ -559,7 +360,7 @@ class MNetWindowDataset(ShardedSplit):
                                           t["shape"][seq], goal, self.hand, cfg)
         targets = window_targets(rot[now], rot[future], trans[now], trans[future],
                                  verts[future], goal, self.hand, R, origin)
-        return {**inputs, **targets}
+        return {**inputs.to_dict(), **targets}
 
 
 def collate_windows(items: dict[str, torch.Tensor] | list[dict[str, torch.Tensor]]

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from goalgrasp.data.gnet_set import find_gso_dir, object_centre_local
+from goalgrasp.data.gnet_set import find_gso_dir
 from goalgrasp.data.sequence import load_sequence, resolve_object
 from goalgrasp.evaluate.metrics import (
     contact_mask,
@@ -36,6 +36,7 @@ from goalgrasp.evaluate.metrics import (
     hand_penetration,
     head_orientation_error,
 )
+from goalgrasp.features import object_centre_local
 from goalgrasp.goal_grasp import GoalGraspModel
 from goalgrasp.objects import ObjectSurface
 from goalgrasp.refine.gnet_refine import GNetRefineConfig

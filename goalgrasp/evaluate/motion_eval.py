@@ -166,9 +166,9 @@ def evaluate_rollouts(
         ``generated`` and ``corpus``: :func:`evaluate_motions` summaries of the generated
         motions and of the sequences themselves (up to their grasp frames).
     """
-    from goalgrasp.data.gnet_set import find_gso_dir, object_centre_local
-    from goalgrasp.data.mnet_set import goal_context
+    from goalgrasp.data.gnet_set import find_gso_dir
     from goalgrasp.data.sequence import load_sequence, resolve_object
+    from goalgrasp.features import goal_context, object_centre_local
     from goalgrasp.refine.mnet_refine import refine_motions
     from goalgrasp.rollout import rollout
 

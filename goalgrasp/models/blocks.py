@@ -1,9 +1,5 @@
-"""Building blocks shared by GNet and MNet: the residual block and the 6D rotation form.
-
-**6D rotation form** (Zhou et al., CVPR 2019; DESIGN §2): a rotation matrix R (3, 3) is
-written as its first two columns, flattened row by row: ``R[:, :2].reshape(6)`` =
-``(R00, R01, R10, R11, R20, R21)``. Back to a matrix by Gram-Schmidt on those two columns
-(``roma.special_gramschmidt``), so any 6 numbers (not two parallel vectors) give a rotation.
+"""The building block shared by GNet and MNet: the residual block. (The networks' 6D rotation
+form is :func:`goalgrasp.rotations.rotmat_to_6d` / :func:`~goalgrasp.rotations.rot6d_to_rotmat`.)
 
 **Residual block** (DESIGN §7): ``Linear -> BatchNorm -> LeakyReLU(0.2) -> Linear ->
 BatchNorm``, plus a skip (identity when the sizes match, else a Linear projection), then
@@ -14,25 +10,10 @@ Linear only; the skip stays the block's main input, so the concatenation costs o
 
 from __future__ import annotations
 
-import roma
 import torch
 from torch import nn
 
-__all__ = ["ResBlock", "rotmat_to_6d", "rot6d_to_rotmat"]
-
-
-def rotmat_to_6d(rotations: torch.Tensor) -> torch.Tensor:
-    """(..., 3, 3) rotation matrices -> (..., 6) first two columns, row by row."""
-    if rotations.dim() < 2 or tuple(rotations.shape[-2:]) != (3, 3):
-        raise ValueError(f"rotations must have shape (..., 3, 3), got {tuple(rotations.shape)}.")
-    return rotations[..., :2].reshape(*rotations.shape[:-2], 6)
-
-
-def rot6d_to_rotmat(rot6d: torch.Tensor) -> torch.Tensor:
-    """(..., 6) 6D rotations (see the module docstring) -> (..., 3, 3) rotation matrices."""
-    if rot6d.dim() < 1 or rot6d.shape[-1] != 6:
-        raise ValueError(f"rot6d must have shape (..., 6), got {tuple(rot6d.shape)}.")
-    return roma.special_gramschmidt(rot6d.reshape(*rot6d.shape[:-1], 3, 2), epsilon=1e-8)
+__all__ = ["ResBlock"]
 
 
 class ResBlock(nn.Module):

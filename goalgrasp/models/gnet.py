@@ -1,8 +1,8 @@
 """GNet: the conditional VAE that generates a static whole-body goal grasp (DESIGN §7).
 
 Frame: everything GNet reads and writes is in the *approach frame* of
-:mod:`goalgrasp.data.gnet_set` (z-up, meters; the object centre at x = y = 0 with its height
-kept; the horizontal direction from the body towards the object is +x).
+:func:`goalgrasp.features.approach_frame` (z-up, meters; the object centre at x = y = 0 with
+its height kept; the horizontal direction from the body towards the object is +x).
 
 Encoder input (training only): 6D pose of all joints (J x 6), root translation (3), shape (S),
 object translation (3: the object's centre), offsets from the ~400 body-sample vertices to the
@@ -28,7 +28,8 @@ from torch import nn
 
 from goalgrasp._checks import check_shape
 from goalgrasp._config import DictConfig
-from goalgrasp.models.blocks import ResBlock, rot6d_to_rotmat, rotmat_to_6d
+from goalgrasp.models.blocks import ResBlock
+from goalgrasp.rotations import rot6d_to_rotmat, rotmat_to_6d
 
 __all__ = ["GNetConfig", "GNetOutput", "GNet"]
 

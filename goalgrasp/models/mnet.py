@@ -3,7 +3,8 @@
 
 Frame: everything MNet reads and writes is in the *current frame's body frame*
 (:func:`goalgrasp.features.body_frame`: z-up, meters, x forward on the ground, origin under the
-root); the inputs are those of :func:`goalgrasp.data.mnet_set.window_inputs`.
+root); the inputs are a :class:`~goalgrasp.features.WindowInputs`
+(:func:`goalgrasp.features.window_inputs`).
 
 Output, for each of the F future frames (F = ``future_frames``: 1, 5 or 10): the pose change
 of every joint (6D of ``R_c^T R_f``), the root translation change (3, meters), the offsets of
@@ -23,7 +24,6 @@ with per-output ``mean`` and ``std`` buffers set from the training targets
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
 
 import torch
@@ -31,7 +31,9 @@ from torch import nn
 
 from goalgrasp._checks import check_shape
 from goalgrasp._config import DictConfig
-from goalgrasp.models.blocks import ResBlock, rot6d_to_rotmat
+from goalgrasp.features import WindowInputs
+from goalgrasp.models.blocks import ResBlock
+from goalgrasp.rotations import rot6d_to_rotmat, rotmat_to_6d
 
 __all__ = ["MNetConfig", "MNetOutput", "MNet"]
 
@@ -116,7 +118,7 @@ class MNetOutput:
 
 
 def _identity6d(joints: int) -> torch.Tensor:
-    return torch.tensor([1.0, 0.0, 0.0, 1.0, 0.0, 0.0]).repeat(joints)
+    return rotmat_to_6d(torch.eye(3)).repeat(joints)
 
 
 class MNet(nn.Module):
@@ -140,24 +142,30 @@ class MNet(nn.Module):
         self.register_buffer("out_mean", mean)
         self.register_buffer("out_std", torch.full((cfg.future_frames, cfg.frame_out), 0.01))
 
-    def flatten_inputs(self, inputs: Mapping[str, torch.Tensor]) -> torch.Tensor:
-        """(B, input_dim) from the named inputs (each checked against
-        :meth:`MNetConfig.input_shapes`; extra keys are ignored)."""
+    def flatten_inputs(self, inputs: WindowInputs) -> torch.Tensor:
+        """(B, input_dim) from the window inputs (each checked against
+        :meth:`MNetConfig.input_shapes`; the others, e.g. ``current_rotations``, are
+        ignored)."""
+        if not isinstance(inputs, WindowInputs):
+            raise TypeError(f"MNet inputs must be a WindowInputs, got {type(inputs).__name__}; "
+                            "build them with goalgrasp.features.window_inputs (or "
+                            "WindowInputs.from_dict for a batch dict).")
         shapes = self.config.input_shapes()
-        missing = [k for k in shapes if k not in inputs]
+        missing = [k for k in shapes if getattr(inputs, k) is None]
         if missing:
             raise ValueError(f"MNet inputs lack {missing}; build them with "
-                             "goalgrasp.data.mnet_set.window_inputs.")
-        batch = inputs["shape"].shape[0]
+                             "goalgrasp.features.window_inputs.")
+        batch = inputs.shape.shape[0]
         parts = []
         for key, shape in shapes.items():
-            check_shape(key, inputs[key], (batch, *shape))
-            parts.append(inputs[key].reshape(batch, -1))
+            value = getattr(inputs, key)
+            check_shape(key, value, (batch, *shape))
+            parts.append(value.reshape(batch, -1))
         return torch.cat(parts, dim=1)
 
-    def forward(self, inputs: Mapping[str, torch.Tensor]) -> MNetOutput:
-        """Predict the next F frames of B windows (``inputs``: name -> (B, ...) tensors of
-        :func:`goalgrasp.data.mnet_set.window_inputs`)."""
+    def forward(self, inputs: WindowInputs) -> MNetOutput:
+        """Predict the next F frames of B windows (``inputs``: (B, ...) tensors of
+        :func:`goalgrasp.features.window_inputs`)."""
         cfg = self.config
         x = self.norm(self.flatten_inputs(inputs))
         h = self.blocks(self.act(self.inp(x)))

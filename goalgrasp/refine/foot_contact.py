@@ -20,7 +20,7 @@ import torch
 
 from goalgrasp.body.base import BodyModel
 from goalgrasp.body.limits import joint_limits
-from goalgrasp.data.mnet_set import repeat_rest
+from goalgrasp.features import repeat_rest
 
 __all__ = ["FootPlantConfig", "foot_contacts_of", "leg_joint_ids", "plant_feet"]
 

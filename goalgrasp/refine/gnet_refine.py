@@ -33,10 +33,10 @@ import torch
 
 from goalgrasp._checks import check_shape
 from goalgrasp.body import BodyModel
-from goalgrasp.features import head_direction
-from goalgrasp.models.blocks import rot6d_to_rotmat, rotmat_to_6d
+from goalgrasp.features import head_direction, interaction_attention
 from goalgrasp.objects import ObjectSurface
 from goalgrasp.objects.sdf_grid import SDFGrid
+from goalgrasp.rotations import rot6d_to_rotmat, rotmat_to_6d
 
 __all__ = ["GNetRefineConfig", "GNetRefineResult", "grid_offsets", "hand_joint_ids",
            "object_offsets", "refine_grasps"]
@@ -206,7 +206,7 @@ def refine_grasps(
     pred6 = rotmat_to_6d(rotations).detach()
     pred_t = translation.detach()
     target_off = hand_offsets.detach().to(dtype)
-    att = torch.exp(-cfg.attention * target_off.norm(dim=-1, keepdim=True))
+    att = interaction_attention(target_off.norm(dim=-1, keepdim=True), cfg.attention)
     target_head = head_dir.detach().to(dtype)
     target_head = target_head / target_head.norm(dim=-1, keepdim=True).clamp_min(1e-8)
 

@@ -41,9 +41,9 @@ import torch
 
 from goalgrasp._checks import check_shape
 from goalgrasp.body import BodyModel
-from goalgrasp.data.mnet_set import repeat_rest
-from goalgrasp.models.blocks import rot6d_to_rotmat, rotmat_to_6d
+from goalgrasp.features import repeat_rest
 from goalgrasp.refine.gnet_refine import hand_joint_ids
+from goalgrasp.rotations import rot6d_to_rotmat, rotmat_to_6d
 
 __all__ = ["MNetRefineConfig", "MNetRefineResult", "refine_motions", "slerp_rotations"]
 

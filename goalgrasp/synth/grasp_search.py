@@ -40,9 +40,9 @@ import roma
 import torch
 
 from goalgrasp.body.regions import FINGERS, farthest_point_sampling
-from goalgrasp.body.standing import rotation_between
 from goalgrasp.objects.mesh import PlacedObject, sample_surface
 from goalgrasp.objects.sdf_grid import SDFGrid, box_signed_distance
+from goalgrasp.rotations import rotation_between
 from goalgrasp.synth.hand import RightHand
 
 __all__ = ["HandGrasp", "GraspSearchConfig", "search_hand_grasps", "GraspSearchError"]

@@ -32,10 +32,11 @@ import torch
 
 from goalgrasp.body.base import BodyModel
 from goalgrasp.body.limits import joint_limits
+from goalgrasp.rotations import heading_angle, rotz
 from goalgrasp.synth.walk_plan import MotionPlan
 from goalgrasp.synth.wholebody import _is_finger, _is_right
 
-__all__ = ["MotionSolveConfig", "solve_motion", "footprints", "body_yaw", "JOINT_ROLES"]
+__all__ = ["MotionSolveConfig", "solve_motion", "footprints", "JOINT_ROLES"]
 
 #: Joint names per role and backend (left, right where there are two).
 JOINT_ROLES = {
@@ -69,12 +70,6 @@ class MotionSolveConfig:
     limits: float = 1e3        #: per rad^2 beyond the joint limits
 
 
-def body_yaw(root_rotation: torch.Tensor) -> torch.Tensor:
-    """(...) heading of the body (the rest pose faces -y), rad, 0 = facing +x."""
-    forward = -root_rotation[..., :, 1]
-    return torch.atan2(forward[..., 1], forward[..., 0])
-
-
 def footprints(body: BodyModel, vertices: torch.Tensor, joints: torch.Tensor,
                sole_ids: list[torch.Tensor]) -> np.ndarray:
     """(2, 3) footprints (x, y, yaw) of the left and right foot of one posed body.
@@ -95,18 +90,11 @@ def footprints(body: BodyModel, vertices: torch.Tensor, joints: torch.Tensor,
     return out
 
 
-def _rz(yaw: torch.Tensor) -> torch.Tensor:
-    c, s = torch.cos(yaw), torch.sin(yaw)
-    zero, one = torch.zeros_like(c), torch.ones_like(c)
-    return torch.stack([torch.stack([c, -s, zero], -1), torch.stack([s, c, zero], -1),
-                        torch.stack([zero, zero, one], -1)], -2)
-
-
 def _local_soles(v: torch.Tensor, foot: np.ndarray) -> torch.Tensor:
     """Sole vertices (n, 3) in their footprint's frame (xy about the centre, yaw removed)."""
     yaw = torch.tensor(-foot[2], dtype=v.dtype)
     centred = v - torch.tensor([foot[0], foot[1], 0.0], dtype=v.dtype)
-    return centred @ _rz(yaw).T
+    return centred @ rotz(yaw).T
 
 
 def _gait_angles(plan: MotionPlan, dtype) -> dict[str, torch.Tensor]:
@@ -228,8 +216,8 @@ def solve_motion(
             fade = 1 - as_t(plan.body_blend) if role in ("shoulder", "elbow") else 1.0
             angles0[:, j, 0] = angles0[:, j, 0] + gait[role][f] * fade
 
-    yaw_start = body_yaw(start[0][0, 0])
-    r_walk = _rz(as_t(plan.root_yaw) - yaw_start) @ start[0][0, 0]
+    yaw_start = heading_angle(start[0][0, 0])
+    r_walk = rotz(as_t(plan.root_yaw) - yaw_start) @ start[0][0, 0]
     tilt = roma.rotmat_to_rotvec(r_walk[-1].T @ goal[0][0, 0])
     root0 = r_walk @ roma.rotvec_to_rotmat(as_t(plan.body_blend)[:, None] * tilt)
     trans0 = torch.cat([as_t(plan.root_xy), as_t(plan.root_z)[:, None]], dim=1)
@@ -251,7 +239,7 @@ def solve_motion(
         local_g = _local_soles(v_goal[pos[f]], goal_feet[f])
         w = as_t(plan.ref_blend[f])[:, None, None]
         local = (1 - w) * local_s + w * local_g                        # (T, n, 3)
-        placed = local @ _rz(as_t(plan.foot_yaw[f])).transpose(-1, -2)
+        placed = local @ rotz(as_t(plan.foot_yaw[f])).transpose(-1, -2)
         shift = torch.cat([as_t(plan.foot_xy[f]), as_t(plan.foot_lift[f])[:, None]], dim=1)
         sole_targets.append(placed + shift[:, None])
     stance = as_t(plan.stance)                                         # (2, T)

@@ -24,8 +24,9 @@ from goalgrasp.body.standing import standing_pose
 from goalgrasp.data.sequence import Sequence
 from goalgrasp.evaluate.metrics import foot_sliding, ground_contact, max_vertex_speed
 from goalgrasp.objects import ObjectSurface, place_at_pose
+from goalgrasp.rotations import heading_angle
 from goalgrasp.synth.gate import grasp_gate
-from goalgrasp.synth.motion_solve import MotionSolveConfig, body_yaw, footprints, solve_motion
+from goalgrasp.synth.motion_solve import MotionSolveConfig, footprints, solve_motion
 from goalgrasp.synth.walk_plan import FPS, PlanConfig, plan_motion
 
 __all__ = ["MotionConfig", "Start", "MotionResult", "sample_start", "synthesize_motion",
@@ -144,8 +145,8 @@ def synthesize_motion(
     goal_feet = footprints(body, g_out.vertices[0], g_out.joints[0], sole_pos)
     travel = float((g_out.joints[0, wrist] - s_out.joints[0, wrist]).norm())
     plan = plan_motion(start_feet, goal_feet, start_trans[0].double().numpy(),
-                       goal_trans[0].double().numpy(), float(body_yaw(start_rot[0, 0])),
-                       float(body_yaw(goal_rot[0, 0])), _heights(body, shape),
+                       goal_trans[0].double().numpy(), float(heading_angle(start_rot[0, 0])),
+                       float(heading_angle(goal_rot[0, 0])), _heights(body, shape),
                        min(travel, 1.0), rng, cfg.plan)
     pose = goal.object_pose[g]
     centre = torch.as_tensor(_object_centre(object_mesh, pose), dtype=dtype)

@@ -1,33 +1,23 @@
-"""Training: checkpoints, the generic trainer, distributed launch, GNet training.
+"""Training: writing checkpoints, the generic trainer, distributed launch, GNet training.
+
+Reading checkpoints (:class:`~goalgrasp.models.Checkpoint`,
+:func:`~goalgrasp.models.load_checkpoint`) is :mod:`goalgrasp.models.loading`'s.
 
 Conventions (DESIGN §2): meters, +z up, 30 fps. Only :mod:`goalgrasp.train.gnet` imports the
 body model; the rest is network-agnostic.
 """
 
-from goalgrasp.train.checkpoint import (
-    CHECKPOINT_FORMAT,
-    CHECKPOINT_VERSION,
-    Checkpoint,
-    check_body,
-    export_weights,
-    load_checkpoint,
-    save_checkpoint,
-)
+from goalgrasp.train.checkpoint import export_weights, save_checkpoint
 from goalgrasp.train.distributed import DistributedContext, setup_distributed
 from goalgrasp.train.loop import TrainConfig, Trainer, TrainResult, TrainTask
 
 __all__ = [
-    "CHECKPOINT_FORMAT",
-    "CHECKPOINT_VERSION",
-    "Checkpoint",
     "DistributedContext",
     "TrainConfig",
     "TrainResult",
     "TrainTask",
     "Trainer",
-    "check_body",
     "export_weights",
-    "load_checkpoint",
     "save_checkpoint",
     "setup_distributed",
 ]

@@ -42,8 +42,9 @@ from goalgrasp.data.gnet_set import (
     build_gnet_features,
     hand_sample_positions,
 )
-from goalgrasp.models.blocks import rotmat_to_6d
+from goalgrasp.features import interaction_attention
 from goalgrasp.models.gnet import GNet, GNetConfig
+from goalgrasp.rotations import rotmat_to_6d
 from goalgrasp.train.command import (
     add_data_arguments,
     add_run_arguments,
@@ -131,7 +132,7 @@ class GNetTask:
         verts = self.body.pose(rest, out.rotations, out.translation).vertices
         gt_v = batch["body_vertices"]
         gt_off = batch["hand_offsets"]
-        weight = torch.exp(-self.cfg.attention * gt_off.norm(dim=-1, keepdim=True))
+        weight = interaction_attention(gt_off.norm(dim=-1, keepdim=True), self.cfg.attention)
         std = out.std
         kl = 0.5 * (out.mean**2 + std**2 - 1.0 - 2.0 * torch.log(std)).sum(1).mean()
         return {

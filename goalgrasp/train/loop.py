@@ -29,10 +29,9 @@ import torch
 from tqdm import tqdm
 
 from goalgrasp._atomic import atomic_path
+from goalgrasp.models.loading import Checkpoint, load_checkpoint
 from goalgrasp.train.checkpoint import (
-    Checkpoint,
     capture_rng_state,
-    load_checkpoint,
     restore_rng_state,
     save_checkpoint,
 )

@@ -37,16 +37,16 @@ import roma
 import torch
 
 from goalgrasp.body import BodyModel, create_body
-from goalgrasp.data.mnet_set import (
+from goalgrasp.data.mnet_set import MNetWindowDataset, build_mnet_features, collate_windows
+from goalgrasp.features import (
     MNetFeatureConfig,
-    MNetWindowDataset,
-    build_mnet_features,
-    collate_windows,
+    WindowInputs,
+    interaction_attention,
     region_positions,
     repeat_rest,
 )
-from goalgrasp.models.blocks import rotmat_to_6d
 from goalgrasp.models.mnet import MNet, MNetConfig
+from goalgrasp.rotations import rotmat_to_6d
 from goalgrasp.train.command import (
     add_data_arguments,
     add_run_arguments,
@@ -133,7 +133,7 @@ class MNetTask:
     def predict(self, model, batch: dict[str, torch.Tensor]):
         """The network's output, the predicted future rotations (B, F, J, 3, 3) and root
         positions (B, F, 3) in the current frame, and their skinned vertices (B, F, N, 3)."""
-        out = model(batch)
+        out = model(WindowInputs.from_dict(batch))
         batch_size, frames = out.translation.shape[:2]
         rot = batch["current_rotations"][:, None] @ out.rotations
         trans = batch["past_translation"][:, -1:] + out.translation
@@ -152,9 +152,9 @@ class MNetTask:
         gt_hand_goal = batch["target_hand_goal"][:, :frames]
         gt_change = gt_hand_goal - batch["hand_to_goal"][:, None]
         gt_off = gt_v - batch["vertices"][:, None]
-        weight = torch.exp(-c.attention * gt_hand_goal.norm(dim=-1, keepdim=True))
+        weight = interaction_attention(gt_hand_goal.norm(dim=-1, keepdim=True), c.attention)
         z_gt, z = gt_v[..., self.feet, 2], verts[..., self.feet, 2]
-        near = torch.exp(-c.foot_attention * z_gt.clamp_min(0.0)) * (z_gt < c.foot_near)
+        near = interaction_attention(z_gt.clamp_min(0.0), c.foot_attention) * (z_gt < c.foot_near)
         feet = ((near * (z - z_gt).abs()).sum() / near.sum().clamp_min(1.0)
                 + torch.relu(-z).mean())
         err = (verts - gt_v).norm(dim=-1)
