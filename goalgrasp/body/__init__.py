@@ -16,7 +16,7 @@ from goalgrasp.body.base import FORWARD, UP, BodyModel, BodyOutput, RestState
 from goalgrasp.body.limits import JointLimits, joint_limits
 from goalgrasp.body.regions import VertexRegions
 from goalgrasp.body.roles import JointRoles
-from goalgrasp.body.standing import heading_rotation, standing_pose
+from goalgrasp.body.standing import standing_pose
 
 __all__ = [
     "BACKENDS",
@@ -29,7 +29,6 @@ __all__ = [
     "RestState",
     "VertexRegions",
     "create_body",
-    "heading_rotation",
     "joint_limits",
     "standing_pose",
 ]

@@ -26,8 +26,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from goalgrasp.data.gnet_set import object_centre_local
 from goalgrasp.data.sequence import load_sequence, resolve_object
+from goalgrasp.features import object_centre_local
 from goalgrasp.goal_grasp import GoalGraspModel
 from goalgrasp.metrics import (
     contact_mask,

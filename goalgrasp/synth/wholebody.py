@@ -131,7 +131,7 @@ def solve_whole_body(
     """Solve whole-body poses for a batch of hand grasps (see the module docstring).
 
     ``sdf`` maps world points (B, P, 3) to signed distances (B, P) of the object each item
-    grasps: a ``PlacedSDF`` when all grasp one object, a ``BatchSDF`` when they differ.
+    grasps (e.g. :class:`~goalgrasp.objects.PosedSurfaces`' ``signed_distance``).
     """
     cfg = config or WholeBodyConfig()
     dtype, device = body.dtype, body.device
