@@ -24,6 +24,7 @@ Conventions (DESIGN §2): meters, +z up; poses are rigid object-to-world transfo
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -124,7 +125,7 @@ class PosedSurfaces:
         if points.shape[0] != len(self):
             raise ValueError(f"points must have shape ({len(self)}, ..., 3) for {len(self)} posed "
                              f"objects, got {tuple(points.shape)}.")
-        return points.reshape(len(self), -1, 3)
+        return points.reshape(len(self), math.prod(points.shape[1:-1]), 3)
 
     def _local(self, flat: torch.Tensor, rows: torch.Tensor):
         """The items ``rows``: their points in the object frame (n, N, 3), their rotations

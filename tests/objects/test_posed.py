@@ -181,3 +181,13 @@ def test_bad_inputs_raise_one_line_errors(backends):
         posed(torch.zeros(2, 5, 2))
     with pytest.raises(TypeError, match="torch.Tensor"):
         posed(np.zeros((2, 5, 3)))
+
+
+def test_an_empty_batch_and_one_point_per_item(backends):
+    grid = backends["grid"]["box"]
+    empty = PosedSurfaces([], torch.zeros(0, 4, 4))
+    assert len(empty) == 0 and empty(torch.zeros(0, 7, 3)).shape == (0, 7)
+    assert empty.nearest(torch.zeros(0, 7, 3)).offsets.shape == (0, 7, 3)
+    posed = PosedSurfaces(grid, torch.eye(4).expand(3, 4, 4))
+    points = torch.rand(3, 3)
+    assert torch.equal(posed(points), posed(points[:, None])[:, 0])    # (B, 3): one per item
