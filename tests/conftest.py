@@ -3,12 +3,20 @@ machine takes about a minute; later loads take well under a second)."""
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
+import roma
 import torch
+
+from goalgrasp.body import standing_pose
+from goalgrasp.body.smplx_file import SMPLX_PARENTS
+from goalgrasp.motion import Motion
+from goalgrasp.objects import builtin_object, place_object
 
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
@@ -43,10 +51,14 @@ def cmu_dir() -> Path:
     return path
 
 
-def assert_close(actual: torch.Tensor, expected: torch.Tensor, atol: float, what: str = ""):
-    """Assert closeness, reporting the largest difference and where it is."""
+def assert_close(actual, expected, atol: float, what: str = ""):
+    """Assert closeness of two tensors or arrays of one shape (compared in float64), reporting
+    the largest difference and where it is."""
+    actual = torch.as_tensor(actual).detach().double()
+    expected = torch.as_tensor(expected).detach().double()
+    assert actual.shape == expected.shape, f"{what}: shape {actual.shape} != {expected.shape}"
     diff = (actual - expected).abs()
-    worst = float(diff.max())
+    worst = float(diff.max()) if diff.numel() else 0.0
     if worst > atol:
         where = tuple(int(i) for i in torch.nonzero(diff == diff.max())[0])
         raise AssertionError(f"{what} differs by {worst:.3g} (> {atol:g}) at index {where}")
@@ -69,3 +81,82 @@ def find_chromium() -> str | None:
         if name and shutil.which(name):
             return shutil.which(name)
     return None
+
+
+# --- shared test workloads ---------------------------------------------------------------------
+def scripted_motion(body, frames: int = 60, object_name: str = "mug") -> Motion:
+    """The standing body walking 0.3 m forward (+x) while raising the right arm forward and
+    swinging the left leg, before a placed built-in object; grasp frame = the last frame."""
+    torch.set_num_threads(1)
+    shape = body.default_shape()
+    rot, trans = standing_pose(body, shape)
+    rot, trans = rot.repeat(frames, 1, 1, 1), trans.repeat(frames, 1)
+    s = torch.linspace(0.0, 1.0, frames, dtype=rot.dtype)
+    ax = torch.zeros(frames, 3, dtype=rot.dtype)
+    shoulder = body.roles.index("shoulder", "right")
+    ax[:, 0] = -1.3 * s  # about +x: the hanging arm turns toward -y, the rest frame's forward
+    rot[:, shoulder] = roma.rotvec_to_rotmat(ax) @ rot[:, shoulder]
+    hip = body.roles.index("hip", "left")
+    ax = torch.zeros(frames, 3, dtype=rot.dtype)
+    ax[:, 0] = 0.4 * torch.sin(2 * math.pi * s)
+    rot[:, hip] = roma.rotvec_to_rotmat(ax) @ rot[:, hip]
+    trans[:, 0] += 0.3 * s
+    placed = place_object(builtin_object(object_name), [0.75, -0.2, 0.8], 0.4)
+    return Motion.from_parameters(body, rot, trans, shape[0], placed, grasp_frame=frames - 1,
+                                  meta={"seed": 0, "test": True})
+
+
+# --- SMPL-X written from the published formulas (plain numpy float64, independent of the backend)
+def rodrigues(rotvec: np.ndarray) -> np.ndarray:
+    """(..., 3) axis-angle -> (..., 3, 3), R = I + sin(t) K + (1 - cos(t)) K^2."""
+    angle = np.linalg.norm(rotvec, axis=-1, keepdims=True)
+    axis = rotvec / np.maximum(angle, 1e-300)
+    kx, ky, kz = axis[..., 0], axis[..., 1], axis[..., 2]
+    zero = np.zeros_like(kx)
+    k = np.stack([zero, -kz, ky, kz, zero, -kx, -ky, kx, zero], -1).reshape(*kx.shape, 3, 3)
+    a = angle[..., None]
+    return np.eye(3) + np.sin(a) * k + (1 - np.cos(a)) * (k @ k)
+
+
+def fk_4x4(rotations: np.ndarray, joints: np.ndarray, root_position: np.ndarray) -> np.ndarray:
+    """(T, J, 4, 4) world transforms G_j = G_parent [R_j | J_j - J_parent], root at
+    ``root_position`` (T, 3)."""
+    t, n = rotations.shape[:2]
+    g = np.zeros((t, n, 4, 4))
+    for j in range(n):
+        local = np.zeros((t, 4, 4))
+        local[:, :3, :3] = rotations[:, j]
+        local[:, 3, 3] = 1.0
+        p = SMPLX_PARENTS[j]
+        if p < 0:
+            local[:, :3, 3] = root_position
+            g[:, j] = local
+        else:
+            local[:, :3, 3] = joints[..., j, :] - joints[..., p, :]
+            g[:, j] = g[:, p] @ local
+    return g
+
+
+def dense_lbs(g: np.ndarray, rest_joints: np.ndarray, weights: np.ndarray,
+              rest_vertices: np.ndarray) -> np.ndarray:
+    """(T, V, 3) = sum_j w_vj (G_j [v - J_j; 1]), with dense (V, J) weights."""
+    a = g.copy()
+    rest_joints = np.broadcast_to(rest_joints, g.shape[:2] + (3,))
+    a[..., :3, 3] -= np.einsum("tjab,tjb->tja", g[..., :3, :3], rest_joints)
+    per_vertex = np.einsum("vj,tjab->tvab", weights, a)
+    return (np.einsum("tvab,tvb->tva", per_vertex[..., :3, :3], rest_vertices)
+            + per_vertex[..., :3, 3])
+
+
+def smplx_reference(arrays, betas, full_pose, transl, v_template=None):
+    """Standard SMPL-X forward in SMPL-X's frame: (T, 55, 3) axis-angle -> vertices, joints."""
+    nb = betas.shape[-1]
+    template = arrays["v_template"] if v_template is None else v_template
+    v_shaped = template + arrays["shapedirs"][:, :, :nb] @ betas
+    joints = arrays["J_regressor"] @ v_shaped
+    rot = rodrigues(full_pose)
+    feature = (rot[:, 1:] - np.eye(3)).reshape(len(rot), -1)
+    v_posed = v_shaped + np.einsum("vck,tk->tvc", arrays["posedirs"], feature)
+    g = fk_4x4(rot, joints, np.broadcast_to(joints[0], (len(rot), 3)))
+    verts = dense_lbs(g, joints, arrays["weights"], v_posed) + transl[:, None]
+    return verts, g[..., :3, 3] + transl[:, None]

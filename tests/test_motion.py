@@ -3,39 +3,15 @@ deterministic writes, one-line errors naming the bad key."""
 
 from __future__ import annotations
 
-import math
 import os
 
 import numpy as np
 import pytest
-import roma
 import torch
 
-from goalgrasp.body import standing_pose
 from goalgrasp.motion import MOTION_KEYS, SCHEMA_VERSION, Motion, load_motion, save_motion
 from goalgrasp.objects import builtin_object, place_object
-
-
-def scripted_motion(body, frames: int = 60, object_name: str = "mug") -> Motion:
-    """The standing body walking 0.3 m forward (+x) while raising the right arm forward and
-    swinging the left leg, before a placed built-in object; grasp frame = the last frame."""
-    torch.set_num_threads(1)
-    shape = body.default_shape()
-    rot, trans = standing_pose(body, shape)
-    rot, trans = rot.repeat(frames, 1, 1, 1), trans.repeat(frames, 1)
-    s = torch.linspace(0.0, 1.0, frames, dtype=rot.dtype)
-    ax = torch.zeros(frames, 3, dtype=rot.dtype)
-    shoulder = body.roles.index("shoulder", "right")
-    ax[:, 0] = -1.3 * s  # about +x: the hanging arm turns toward -y, the rest frame's forward
-    rot[:, shoulder] = roma.rotvec_to_rotmat(ax) @ rot[:, shoulder]
-    hip = body.roles.index("hip", "left")
-    ax = torch.zeros(frames, 3, dtype=rot.dtype)
-    ax[:, 0] = 0.4 * torch.sin(2 * math.pi * s)
-    rot[:, hip] = roma.rotvec_to_rotmat(ax) @ rot[:, hip]
-    trans[:, 0] += 0.3 * s
-    placed = place_object(builtin_object(object_name), [0.75, -0.2, 0.8], 0.4)
-    return Motion.from_parameters(body, rot, trans, shape[0], placed, grasp_frame=frames - 1,
-                                  meta={"seed": 0, "test": True})
+from tests.conftest import scripted_motion
 
 
 @pytest.fixture(scope="module")

@@ -22,7 +22,6 @@ figures), :mod:`~goalgrasp.metrics.reach` (reach and aperture timing) and
 """
 
 from goalgrasp.metrics.body_figures import (
-    HAND_JOINTS,
     WALKING_REACH_ONSET,
     SequenceLike,
     body_gait,
@@ -80,7 +79,6 @@ __all__ = [
     "CONTACT_HEIGHT",
     "CONTACT_SPEED",
     "FLOOR_WINDOW",
-    "HAND_JOINTS",
     "HUMAN_GAIT_REFERENCE",
     "HUMAN_REACH_REFERENCE",
     "MIN_CONTACT",

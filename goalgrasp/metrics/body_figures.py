@@ -25,17 +25,12 @@ from goalgrasp.metrics.gait import gait_figures
 from goalgrasp.metrics.ground import foot_sliding
 from goalgrasp.metrics.reach import aperture_timing, reach_timing
 
-__all__ = ["HAND_JOINTS", "WALKING_REACH_ONSET", "SequenceLike", "body_gait", "foot_points",
+__all__ = ["WALKING_REACH_ONSET", "SequenceLike", "body_gait", "foot_points",
            "sequence_gait"]
 
 WALKING_REACH_ONSET = 0.3
 """Share of the peak hand speed that marks a walking reach's start (see the module docstring)."""
 
-#: (wrist, thumb distal, index distal, left ankle, right ankle) per backend.
-HAND_JOINTS = {
-    "anny": ("wrist.R", "finger1-3.R", "finger2-3.R", "foot.L", "foot.R"),
-    "smplx": ("right_wrist", "right_thumb3", "right_index3", "left_ankle", "right_ankle"),
-}
 
 
 class SequenceLike(Protocol):
@@ -49,12 +44,16 @@ class SequenceLike(Protocol):
     shape: np.ndarray  #: (S,) body shape
 
 
-def _joint_names(body: BodyModel) -> tuple[str, ...]:
-    names = HAND_JOINTS.get(body.name)
-    if names is None:
-        raise ValueError(f"no foot joints known for body {body.name!r}; known: "
-                         f"{', '.join(HAND_JOINTS)}.")
-    return names
+def _landmarks(body: BodyModel) -> tuple[int, int, int, int, int]:
+    """Joint indices of the right wrist, the right thumb's and index finger's tips (the last of
+    each finger's joints: the roles list them knuckle to tip), the left and right ankles."""
+    roles = getattr(body, "roles", None)
+    if roles is None:
+        raise ValueError(f"body {body.name!r} has no joint roles (body.roles); the gait figures "
+                         "need its wrist, finger and ankle joints.")
+    return (roles.index("wrist", "right"), int(roles.ids("thumb", "right")[-1]),
+            int(roles.ids("index", "right")[-1]), roles.index("ankle", "left"),
+            roles.index("ankle", "right"))
 
 
 def foot_points(vertices: ArrayLike, joints: ArrayLike, body: BodyModel
@@ -69,11 +68,11 @@ def foot_points(vertices: ArrayLike, joints: ArrayLike, body: BodyModel
     Returns:
         (T, 3) left and (T, 3) right foot points, meters, in the inputs' dtype.
     """
-    names = _joint_names(body)
+    ids = _landmarks(body)
     v, j = as_numpy(vertices), as_numpy(joints)
     feet = []
-    for sole, ankle in ((body.regions.left_sole, names[3]), (body.regions.right_sole, names[4])):
-        feet.append(0.5 * (v[:, sole.cpu().numpy()].mean(1) + j[:, body.joint_index(ankle)]))
+    for sole, ankle in ((body.regions.left_sole, ids[3]), (body.regions.right_sole, ids[4])):
+        feet.append(0.5 * (v[:, sole.cpu().numpy()].mean(1) + j[:, ankle]))
     return feet[0], feet[1]
 
 
@@ -91,18 +90,17 @@ def body_gait(vertices: ArrayLike, joints: ArrayLike, fps: float, grasp_frame: i
         grasp_frame: the frame the reach ends at.
         body: the backend.
     """
-    names = _joint_names(body)
+    ids = _landmarks(body)
     v, j = as_numpy(vertices), as_numpy(joints)
     feet = foot_points(v, j, body)
     pelvis = j[:, 0]
     figures = gait_figures(pelvis, feet[0], feet[1], fps, lowest=v)
     figures["foot_sliding_joints_pct"] = foot_sliding(np.stack(feet, 1), fps)
     end = int(grasp_frame)
-    wrist = j[:, body.joint_index(names[0])]
+    wrist = j[:, ids[0]]
     try:
         reach = reach_timing(wrist, fps, end, pelvis=pelvis, onset=WALKING_REACH_ONSET)
-        aperture = np.linalg.norm(j[:, body.joint_index(names[1])]
-                                  - j[:, body.joint_index(names[2])], axis=-1)
+        aperture = np.linalg.norm(j[:, ids[1]] - j[:, ids[2]], axis=-1)
         figures["reach_peak_time"] = float(reach.peak_time)
         figures["aperture_peak_time"] = float(aperture_timing(aperture, fps, reach.start, end))
         figures["reach_duration_s"] = float(reach.duration)
@@ -115,7 +113,7 @@ def sequence_gait(seq: SequenceLike, body: BodyModel | None = None) -> dict[str,
     """:func:`body_gait` of a sequence's parameters, posed by ``body`` (default
     ``create_body(seq.body_model)``) without gradients."""
     body = body or create_body(seq.body_model)
-    _joint_names(body)
+    _landmarks(body)
     with torch.no_grad():
         out = body(torch.as_tensor(seq.rotations, dtype=body.dtype),
                    torch.as_tensor(seq.translation, dtype=body.dtype),

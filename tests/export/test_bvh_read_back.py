@@ -7,7 +7,7 @@ import pytest
 
 from goalgrasp.data.mocap import read_bvh
 from goalgrasp.export.bvh import write_bvh
-from tests.test_motion import scripted_motion
+from tests.conftest import scripted_motion
 
 
 @pytest.fixture(scope="module")

@@ -10,22 +10,32 @@ import numpy as np
 import pytest
 import torch
 
-from goalgrasp.metrics import HAND_JOINTS, body_gait, foot_points, gait_figures, sequence_gait
+from goalgrasp.metrics import body_gait, foot_points, gait_figures, sequence_gait
 from goalgrasp.metrics._arrays import array64, check_fps, frames_of, smooth
 from tests.metrics.test_gait import _walk
 from tests.metrics.test_reach import _reach
 
 
+class StandInRoles:
+    """Joint roles of :class:`StandIn`: (role, side) -> joint ids."""
+
+    table = {("wrist", "right"): [1], ("thumb", "right"): [2], ("index", "right"): [3],
+             ("ankle", "left"): [4], ("ankle", "right"): [5]}
+
+    def ids(self, role: str, side: str) -> torch.Tensor:
+        return torch.tensor(self.table[role, side])
+
+    def index(self, role: str, side: str) -> int:
+        return self.table[role, side][0]
+
+
 class StandIn:
-    """A body with the Anny joint names of :data:`HAND_JOINTS`: joint 0 the pelvis, then the
-    wrist, thumb tip, index tip and both ankles; vertices 0-1 the left sole, 2-3 the right."""
+    """A body of six joints: joint 0 the pelvis, then the right wrist, thumb tip, index tip and
+    both ankles (its :class:`StandInRoles`); vertices 0-1 the left sole, 2-3 the right."""
 
     name = "anny"
-    joint_names = ("root", *HAND_JOINTS["anny"])
+    roles = StandInRoles()
     regions = SimpleNamespace(left_sole=torch.tensor([0, 1]), right_sole=torch.tensor([2, 3]))
-
-    def joint_index(self, name: str) -> int:
-        return self.joint_names.index(name)
 
 
 def _motion(seconds: float = 6.0):
@@ -47,8 +57,8 @@ def test_foot_points_average_sole_centre_and_ankle():
     np.testing.assert_allclose(left, 0.5 * (v[:, :2].mean(1) + j[:, 4]))
     np.testing.assert_allclose(right, 0.5 * (v[:, 2:].mean(1) + j[:, 5]))
     other = StandIn()
-    other.name = "mystery"
-    with pytest.raises(ValueError, match="no foot joints known for body 'mystery'; known: anny"):
+    other.name, other.roles = "mystery", None
+    with pytest.raises(ValueError, match=r"body 'mystery' has no joint roles \(body.roles\)"):
         foot_points(v, j, other)
 
 

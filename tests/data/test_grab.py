@@ -28,7 +28,7 @@ from goalgrasp.data.grab import (
     read_grab_sequence,
     static_grasp_frames,
 )
-from tests.test_smplx import assert_close, rodrigues, smplx_reference
+from tests.conftest import assert_close, rodrigues, smplx_reference
 
 T = 120
 GNET_FRAMES = [*range(64, 80), *range(85, 100)]

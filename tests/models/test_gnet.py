@@ -39,7 +39,7 @@ from goalgrasp.train import TrainConfig, export_weights, save_checkpoint
 from goalgrasp.train.gnet import GNetLossConfig, GNetTask, GNetTrainConfig, train_gnet
 from tests.conftest import assert_close
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 TINY = ["--epochs", "{epochs}", "--batch-size", "4", "--width", "32", "--blocks", "1",
         "--dropout", "0", "--threads", "1", "--quiet", "--patience", "1000"]
 

@@ -27,8 +27,7 @@ from goalgrasp.study import (
 )
 from goalgrasp.study.cli import add_study_parser, run_study
 from goalgrasp.study.design import catch_motion, clip_ids
-from tests.conftest import find_chromium
-from tests.test_motion import scripted_motion
+from tests.conftest import find_chromium, scripted_motion
 
 FRAMES, SIZE = 6, (160, 120)
 pytestmark = pytest.mark.skipif(find_ffmpeg() is None, reason="no ffmpeg: pip install "

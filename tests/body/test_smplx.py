@@ -20,73 +20,11 @@ from goalgrasp.body.smplx_file import (
     find_smplx_model,
 )
 from goalgrasp.body.smplx_synthetic import write_synthetic_smplx
-from tests.conftest import assert_close as shared_assert_close
+from tests.conftest import assert_close, dense_lbs, fk_4x4, rodrigues, smplx_reference
 
 # Rx(+90 deg): SMPL-X's y-up, +z-facing frame -> goalgrasp's z-up, -y-facing frame.
 C = np.array([[1.0, 0.0, 0.0], [0.0, np.cos(np.pi / 2), -np.sin(np.pi / 2)],
               [0.0, np.sin(np.pi / 2), np.cos(np.pi / 2)]]).round(12)
-
-
-def assert_close(actual, expected, atol: float, what: str = "") -> None:
-    """The shared :func:`tests.conftest.assert_close`, accepting numpy arrays too."""
-    actual, expected = torch.as_tensor(actual), torch.as_tensor(expected)
-    assert actual.shape == expected.shape, f"{what}: shape {actual.shape} != {expected.shape}"
-    shared_assert_close(actual.detach().double(), expected.double(), atol, what)
-
-
-def rodrigues(rotvec: np.ndarray) -> np.ndarray:
-    """(..., 3) axis-angle -> (..., 3, 3), R = I + sin(t) K + (1 - cos(t)) K^2."""
-    angle = np.linalg.norm(rotvec, axis=-1, keepdims=True)
-    axis = rotvec / np.maximum(angle, 1e-300)
-    kx, ky, kz = axis[..., 0], axis[..., 1], axis[..., 2]
-    zero = np.zeros_like(kx)
-    k = np.stack([zero, -kz, ky, kz, zero, -kx, -ky, kx, zero], -1).reshape(*kx.shape, 3, 3)
-    a = angle[..., None]
-    return np.eye(3) + np.sin(a) * k + (1 - np.cos(a)) * (k @ k)
-
-
-def fk_4x4(rotations: np.ndarray, joints: np.ndarray, root_position: np.ndarray) -> np.ndarray:
-    """(T, J, 4, 4) world transforms G_j = G_parent [R_j | J_j - J_parent], root at
-    ``root_position`` (T, 3)."""
-    t, n = rotations.shape[:2]
-    g = np.zeros((t, n, 4, 4))
-    for j in range(n):
-        local = np.zeros((t, 4, 4))
-        local[:, :3, :3] = rotations[:, j]
-        local[:, 3, 3] = 1.0
-        p = SMPLX_PARENTS[j]
-        if p < 0:
-            local[:, :3, 3] = root_position
-            g[:, j] = local
-        else:
-            local[:, :3, 3] = joints[..., j, :] - joints[..., p, :]
-            g[:, j] = g[:, p] @ local
-    return g
-
-
-def dense_lbs(g: np.ndarray, rest_joints: np.ndarray, weights: np.ndarray,
-              rest_vertices: np.ndarray) -> np.ndarray:
-    """(T, V, 3) = sum_j w_vj (G_j [v - J_j; 1]), with dense (V, J) weights."""
-    a = g.copy()
-    rest_joints = np.broadcast_to(rest_joints, g.shape[:2] + (3,))
-    a[..., :3, 3] -= np.einsum("tjab,tjb->tja", g[..., :3, :3], rest_joints)
-    per_vertex = np.einsum("vj,tjab->tvab", weights, a)
-    return (np.einsum("tvab,tvb->tva", per_vertex[..., :3, :3], rest_vertices)
-            + per_vertex[..., :3, 3])
-
-
-def smplx_reference(arrays, betas, full_pose, transl, v_template=None):
-    """Standard SMPL-X forward in SMPL-X's frame: (T, 55, 3) axis-angle -> vertices, joints."""
-    nb = betas.shape[-1]
-    template = arrays["v_template"] if v_template is None else v_template
-    v_shaped = template + arrays["shapedirs"][:, :, :nb] @ betas
-    joints = arrays["J_regressor"] @ v_shaped
-    rot = rodrigues(full_pose)
-    feature = (rot[:, 1:] - np.eye(3)).reshape(len(rot), -1)
-    v_posed = v_shaped + np.einsum("vck,tk->tvc", arrays["posedirs"], feature)
-    g = fk_4x4(rot, joints, np.broadcast_to(joints[0], (len(rot), 3)))
-    verts = dense_lbs(g, joints, arrays["weights"], v_posed) + transl[:, None]
-    return verts, g[..., :3, 3] + transl[:, None]
 
 
 def random_rotations(gen: torch.Generator, shape, scale: float = 0.5) -> torch.Tensor:

@@ -23,8 +23,7 @@ from goalgrasp.export.gltf import write_glb
 from goalgrasp.export.skeleton import Z_UP_TO_Y_UP
 from goalgrasp.export.video import default_camera, find_ffmpeg, write_video
 from goalgrasp.export.viewer import viewer_data, write_viewer
-from tests.conftest import find_chromium
-from tests.test_motion import scripted_motion
+from tests.conftest import find_chromium, scripted_motion
 
 C = Z_UP_TO_Y_UP  # y-up = C @ z-up
 
