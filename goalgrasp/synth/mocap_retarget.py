@@ -1,0 +1,487 @@
+"""Retarget a motion-capture clip onto Anny of any shape: joint-angle transfer plus planted feet.
+
+Input: a :class:`goalgrasp.data.mocap.MocapClip` (joint positions only: ``read_bvh``,
+``read_asf_amc``, ``load_mocap``, or :func:`goalgrasp.synth.mocap_roles.read_cmu_bvh`), whose
+points :func:`~goalgrasp.synth.mocap_roles.skeleton_roles` names. Output: a
+:class:`RetargetResult` for ``body(rotations, translation, shape)`` at 30 fps (DESIGN §2:
+z-up, meters, the body's rotations relative to their parents in rest-aligned axes,
+``rotations[:, 0]`` the root's world orientation, ``translation`` the root joint's world
+position), with per-frame foot contacts.
+
+Method, per frame and batched over frames (torch float32, deterministic, no optimiser):
+
+1. **The clip, ready**: its rest-pose lead-in dropped, resampled to 30 fps, then scaled by
+   ``s`` = Anny's hip-to-ankle length over the clip's (median over frames, both legs), so every
+   length, speed and the root path are Anny-sized.
+2. **Angle transfer, rest-pose differences removed**: each Anny bone's world rotation is the one
+   that turns its reference-pose direction onto the clip's bone direction in that frame, and a
+   second reference direction onto the clip's matching one (:func:`~goalgrasp.synth.mocap_plant.
+   align`): pelvis = hip line (kept level in pitch: the clip's obliquity and yaw only); trunk =
+   hip midpoint -> neck base with the shoulder line (spread evenly over ``spine05..spine01``);
+   neck = neck base -> head with the eye line (or the shoulder line), spread over
+   ``neck01..03``; upper arm and forearm = shoulder -> elbow -> wrist with the elbow's hinge
+   axis (the normal of their plane); thigh and shin = hip -> knee -> ankle with the knee's hinge
+   axis; when a hinge is nearly straight (bent less than ``straight_deg``) its axis blends into
+   the parent's (the pelvis's lateral axis, the chest's elbow axis), so the twist stays defined.
+   Head = the smallest turn of the neck's eye line onto the clip's (when the clip has eyes).
+   Foot = the clip's ankle -> toe yaw and its pitch measured from the clip's own flat stance,
+   with no roll. Clavicles, twist bones, wrists, fingers and eyes keep the reference pose.
+   Nothing is reused from the rest poses' own angles (Anny's A-pose, the clip's T-pose), only
+   directions, so those rest differences drop out.
+3. **Feet planted** (:mod:`goalgrasp.synth.mocap_plant`): stance per foot from the clip's foot
+   speed and height; each stance foot is laid flat on z = 0 at the clip's ankle position with
+   one yaw, and rolls without slipping about its heel or toe while it pitches; the swing feet
+   follow the clip's ankle path, blended into those plants, lifted where a sole would go into
+   the ground. The root height follows the clip's, shifted per frame so that each stance leg
+   keeps the clip's hip-to-ankle distance (its knee angle), smoothed, and lowered where a leg
+   could not reach. A two-bone IK per leg (hip, knee, ankle; the knee swivel from the transferred
+   thigh) then places thigh and shin; the foot keeps its planted or transferred orientation.
+   The skinned soles are checked and the ankle targets corrected (``passes`` times).
+
+What is kept from the clip: the root path (scaled), the pelvis yaw and obliquity, trunk and neck
+lean and twist, arm swing with the elbows, the knee and hip motion up to the proportions of the
+two skeletons, ankle pitch, foot placement and stance width (scaled by ``s``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+import roma
+import torch
+from scipy.ndimage import gaussian_filter1d, minimum_filter1d
+
+from goalgrasp.body.base import BodyModel
+from goalgrasp.data.mocap import MocapClip
+from goalgrasp.synth import mocap_plant as plant
+from goalgrasp.synth.mocap_roles import lead_in_frames, prepare_clip, skeleton_roles
+
+__all__ = ["RetargetConfig", "RetargetResult", "retarget_clip", "retarget_points", "ANNY_JOINTS"]
+
+ANNY_JOINTS = {
+    "root": "root", "spine": ("spine05", "spine04", "spine03", "spine02", "spine01"),
+    "neck": ("neck01", "neck02", "neck03"), "head": "head", "eyes": ("eye.L", "eye.R"),
+    "hip": ("upperleg01.L", "upperleg01.R"), "knee": ("lowerleg01.L", "lowerleg01.R"),
+    "ankle": ("foot.L", "foot.R"), "shoulder": ("upperarm01.L", "upperarm01.R"),
+    "elbow": ("lowerarm01.L", "lowerarm01.R"), "wrist": ("wrist.L", "wrist.R"),
+}
+"""The Anny (``anny-notoes`` rig) joints the retargeting drives or reads; (left, right) pairs."""
+_SIDES = ("left", "right")
+
+
+@dataclass(frozen=True)
+class RetargetConfig:
+    """Settings of :func:`retarget_clip` (module docstring)."""
+
+    fps: float = 30.0
+    """Output frame rate."""
+    contact_speed: float = 0.6
+    """m/s (Anny-scaled clip): the slower of a foot's ankle and toe is slower in contact. Not
+    lower: the Daz-friendly CMU clips' feet slide at 0.3-0.6 m/s at heel strike and push-off
+    (their skeleton is not the subject's)."""
+    contact_height: float = 0.03
+    """Meters above the foot's local floor within which it may be in contact."""
+    floor_window: float = 1.5
+    """Seconds of the running minimum that gives a foot's local floor."""
+    min_contact: float = 0.1
+    """Seconds: shorter contacts are dropped."""
+    min_swing: float = 0.1
+    """Seconds: shorter gaps between contacts are filled."""
+    flat_deadband_deg: float = 3.0
+    """Degrees of foot pitch (from the clip's flat stance) within which a planted foot is flat."""
+    straight_deg: float = 20.0
+    """Degrees of bend from which a knee's or elbow's own plane alone gives its hinge axis."""
+    root_smooth: float = 0.1
+    """Seconds (Gaussian sigma) over which the root's height shift is smoothed."""
+    reach: float = 0.995
+    """Largest hip-to-ankle distance of a stance leg, as a share of its length."""
+    passes: int = 2
+    """Corrections of the ankle targets from the skinned soles."""
+    swing_blend: float = 0.1
+    """Seconds from a contact over which a swing leg turns from following the planted ankle path
+    to keeping the clip's own hip-to-ankle distance (its knee angle)."""
+    clearance: float = 0.005
+    """Meters a swing foot's lowest sole point stays above the ground (so the lowest point of
+    the body is the planted foot's)."""
+
+    def __post_init__(self) -> None:
+        if not self.fps > 0:
+            raise ValueError(f"fps must be > 0, got {self.fps}.")
+        if not 0.5 < self.reach < 1.0:
+            raise ValueError(f"reach must be in (0.5, 1), got {self.reach}.")
+        if self.passes < 0:
+            raise ValueError(f"passes must be >= 0, got {self.passes}.")
+
+
+@dataclass
+class RetargetResult:
+    """A retargeted clip.
+
+    Attributes:
+        rotations: (T, J, 3, 3) float32 local joint rotations of the body model.
+        translation: (T, 3) float32 root joint world positions, meters, z up, ground z = 0.
+        shape: (S,) float32 body shape.
+        contacts: (T, 2) bool foot contacts (left, right) as detected on the clip.
+        fps: frames per second (30).
+        source: the clip's source.
+        scale: the clip's lengths were multiplied by this (Anny leg / clip leg).
+        lead_in: frames of the clip (at its own rate) dropped at the start as rest-pose lead-in.
+    """
+
+    rotations: torch.Tensor
+    translation: torch.Tensor
+    shape: torch.Tensor
+    contacts: np.ndarray
+    fps: float = 30.0
+    source: str = ""
+    scale: float = 1.0
+    lead_in: int = 0
+
+    @property
+    def num_frames(self) -> int:
+        """T, the number of frames."""
+        return int(self.rotations.shape[0])
+
+
+@dataclass
+class _Reference:
+    """Anny's reference pose (identity rotations) for one shape: joints and foot geometry."""
+
+    joints: torch.Tensor          # (J, 3) reference joint positions, root at 0
+    sole_ids: torch.Tensor        # (n_l + n_r,) sole vertex ids, left then right
+    n_left: int                   # how many of them are the left sole's
+    sole: list[torch.Tensor]      # per side (n, 3) sole points relative to the ankle
+    heel: list[torch.Tensor]      # per side (3,) heel pivot relative to the ankle
+    toe: list[torch.Tensor]       # per side (3,) toe pivot relative to the ankle
+    forward: list[torch.Tensor]   # per side (3,) horizontal heel -> toe direction
+    toe_ids: list[torch.Tensor]   # per side positions (into that side's sole) of the toe points
+    thigh: list[float]            # per side hip-knee length, meters
+    shin: list[float]             # per side knee-ankle length, meters
+
+
+def _index(body: BodyModel, name: str) -> int:
+    if name not in body.joint_names:
+        raise ValueError(f"retarget_clip drives Anny's joints; body {body.name!r} has no joint "
+                         f"{name!r} (use goalgrasp.body.anny_body.AnnyBody()).")
+    return body.joint_names.index(name)
+
+
+def _reference(body: BodyModel, shape: torch.Tensor) -> _Reference:
+    regions = body.regions
+    ids = torch.cat([regions.left_sole, regions.right_sole]).long()
+    with torch.no_grad():
+        rest = body.rest(shape, vertex_ids=ids)
+        eye = body.identity_pose(1).to(shape.dtype)
+        out = body.pose(rest, eye, torch.zeros(1, 3, dtype=shape.dtype))
+    joints, verts = out.joints[0].float(), out.vertices[0].float()
+    n_left = len(regions.left_sole)
+    sole, heel, toe, forward, toe_ids, thigh, shin = [], [], [], [], [], [], []
+    for k, part in enumerate((verts[:n_left], verts[n_left:])):
+        hip, knee, ankle = (joints[_index(body, ANNY_JOINTS[j][k])] for j in
+                            ("hip", "knee", "ankle"))
+        rel = part - ankle
+        along = -rel[:, 1]  # the body faces -y: forward coordinate
+        front = torch.nonzero(along >= along.max() - 0.03)[:, 0]
+        heel_pt = rel[along <= along.min() + 0.02].mean(0)
+        toe_pt = rel[front].mean(0)
+        heel_pt[2] = toe_pt[2] = rel[:, 2].min()
+        f = toe_pt - heel_pt
+        f[2] = 0.0
+        sole.append(rel)
+        heel.append(heel_pt)
+        toe.append(toe_pt)
+        forward.append(plant.unit(f))
+        toe_ids.append(front + (0 if k == 0 else n_left))
+        thigh.append(float((knee - hip).norm()))
+        shin.append(float((ankle - knee).norm()))
+    return _Reference(joints, ids, n_left, sole, heel, toe, forward, toe_ids, thigh, shin)
+
+
+def _power(rotation: torch.Tensor, share: float) -> torch.Tensor:
+    """(..., 3, 3) the rotation about the same axis by ``share`` of its angle."""
+    return roma.rotvec_to_rotmat(roma.rotmat_to_rotvec(rotation) * share)
+
+
+def _rotation_between(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """(T, 3, 3) smallest rotations taking unit vectors ``a`` to ``b`` (T, 3)."""
+    axis = torch.linalg.cross(a, b)
+    angle = torch.atan2(axis.norm(dim=-1), (a * b).sum(-1))
+    return roma.rotvec_to_rotmat(plant.unit(axis) * angle[:, None])
+
+
+def _hinge_axis(a: torch.Tensor, b: torch.Tensor, c: torch.Tensor, fallback: torch.Tensor,
+                straight: float) -> torch.Tensor:
+    """(T, 3) hinge axis of the chain a -> b -> c (the normal of its plane, on the side of
+    ``fallback``), blended into ``fallback`` as the chain straightens below ``straight`` rad."""
+    upper, lower = b - a, c - b
+    n = torch.linalg.cross(upper, lower)
+    sin = n.norm(dim=-1) / (upper.norm(dim=-1) * lower.norm(dim=-1)).clamp_min(1e-9)
+    n = plant.unit(n)
+    fb = plant.unit(fallback)
+    n = torch.where(((n * fb).sum(-1) < 0)[:, None], -n, n)
+    w = (sin / math.sin(straight)).clamp(0.0, 1.0)[:, None]
+    return plant.unit(w * n + (1.0 - w) * fb)
+
+
+def _apply(rot: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """(T, 3) rotations (T, 3, 3) applied to vectors (3,) or (T, 3)."""
+    return (rot @ v.expand(rot.shape[0], 3)[..., None])[..., 0]
+
+
+def _transfer(body: BodyModel, ref: _Reference, q: dict[str, torch.Tensor],
+              cfg: RetargetConfig) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """Local rotations of the trunk, neck and arms, and the root, trunk and thigh world
+    rotations (step 2 of the module docstring)."""
+    t_count = q["pelvis"].shape[0]
+    j = ref.joints
+    at = {name: _index(body, name) for group in ANNY_JOINTS.values()
+          for name in ((group,) if isinstance(group, str) else group)}
+    rot = torch.eye(3).expand(t_count, len(body.joint_names), 3, 3).clone()
+    x_axis, z_axis = j.new_tensor([1.0, 0.0, 0.0]), j.new_tensor([0.0, 0.0, 1.0])
+    up = z_axis.expand(t_count, 3)
+    hips = [j[at[n]] for n in ANNY_JOINTS["hip"]]
+    shoulders = [j[at[n]] for n in ANNY_JOINTS["shoulder"]]
+    g_root = plant.align(q["left_hip"] - q["right_hip"], up, hips[0] - hips[1], z_axis)
+    rot[:, at["root"]] = g_root
+    mid = 0.5 * (q["left_hip"] + q["right_hip"])
+    g_trunk = plant.align(q["neck_base"] - mid, q["left_shoulder"] - q["right_shoulder"],
+                          j[at["neck01"]] - 0.5 * (hips[0] + hips[1]),
+                          shoulders[0] - shoulders[1])
+    piece = _power(g_root.transpose(-1, -2) @ g_trunk, 1.0 / len(ANNY_JOINTS["spine"]))
+    for name in ANNY_JOINTS["spine"]:
+        rot[:, at[name]] = piece
+    g_neck = g_trunk
+    if "head" in q:
+        eyes = [j[at[n]] for n in ANNY_JOINTS["eyes"]]
+        side = (q["left_eye"] - q["right_eye"] if "left_eye" in q and "right_eye" in q
+                else q["left_shoulder"] - q["right_shoulder"])
+        g_neck = plant.align(q["head"] - q["neck_base"], side, j[at["head"]] - j[at["neck01"]],
+                             eyes[0] - eyes[1])
+        piece = _power(g_trunk.transpose(-1, -2) @ g_neck, 1.0 / len(ANNY_JOINTS["neck"]))
+        for name in ANNY_JOINTS["neck"]:
+            rot[:, at[name]] = piece
+        if "left_eye" in q and "right_eye" in q:  # the head turns the eye line onto the clip's
+            turn = _rotation_between(_apply(g_neck, plant.unit(eyes[0] - eyes[1])),
+                                     plant.unit(side))
+            rot[:, at["head"]] = g_neck.transpose(-1, -2) @ turn @ g_neck
+    straight = math.radians(cfg.straight_deg)
+    thighs = []
+    for k, s in enumerate(_SIDES):
+        sh, el, wr = (at[ANNY_JOINTS[n][k]] for n in ("shoulder", "elbow", "wrist"))
+        u_up, u_low = j[el] - j[sh], j[wr] - j[el]
+        n_rest = plant.unit(torch.linalg.cross(u_up, u_low))
+        axis = _hinge_axis(q[f"{s}_shoulder"], q[f"{s}_elbow"], q[f"{s}_wrist"],
+                           _apply(g_trunk, n_rest), straight)
+        g_up = plant.align(q[f"{s}_elbow"] - q[f"{s}_shoulder"], axis, u_up, n_rest)
+        g_low = plant.align(q[f"{s}_wrist"] - q[f"{s}_elbow"], axis, u_low, n_rest)
+        rot[:, sh] = g_trunk.transpose(-1, -2) @ g_up
+        rot[:, el] = g_up.transpose(-1, -2) @ g_low
+        hp, kn = at[ANNY_JOINTS["hip"][k]], at[ANNY_JOINTS["knee"][k]]
+        axis = _hinge_axis(q[f"{s}_hip"], q[f"{s}_knee"], q[f"{s}_ankle"],
+                           _apply(g_root, x_axis), straight)
+        thighs.append(plant.align(q[f"{s}_knee"] - q[f"{s}_hip"], axis, j[kn] - j[hp], x_axis))
+    return rot, {"root": g_root, "left_thigh": thighs[0], "right_thigh": thighs[1]}
+
+
+def _smooth(x: np.ndarray, sigma: float) -> np.ndarray:
+    return gaussian_filter1d(x, sigma, mode="nearest") if sigma > 0 else x
+
+
+def _feet(q: dict[str, torch.Tensor], contacts: np.ndarray, ref: _Reference,
+          cfg: RetargetConfig) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+    """Ankle targets (T, 3) and foot world rotations (T, 3, 3) per side (step 3: planted
+    contacts, swings carried from the clip)."""
+    ankles, rotations = [], []
+    for k, s in enumerate(_SIDES):
+        ankle, toe = q[f"{s}_ankle"], q[f"{s}_toe"]
+        yaw, pitch = plant.foot_angles(ankle, toe)
+        a_np, t_np = ankle.double().numpy(), toe.double().numpy()
+        speed = np.maximum(*(np.linalg.norm(np.gradient(p[:, :2], axis=0), axis=-1) * cfg.fps
+                             for p in (a_np, t_np)))
+        known = contacts[:, k]
+        flat = known & (speed < 0.5 * cfg.contact_speed)
+        calib = flat if flat.any() else (known if known.any() else np.ones_like(known))
+        pitch = pitch - pitch[torch.from_numpy(calib)].median()
+        runs = plant.contact_runs(known)
+        planted, yaw_p, pitch_p = plant.stance_ankles(
+            yaw, pitch, ankle, speed, runs, ref.sole[k], ref.heel[k], ref.toe[k],
+            ref.forward[k], math.radians(cfg.flat_deadband_deg))
+        target = ankle + plant.fill_offsets(planted - ankle, known)
+        yaw = yaw + plant.fill_offsets(yaw_p - yaw, known)
+        pitch = pitch + plant.fill_offsets(pitch_p - pitch, known)
+        rot = plant.foot_rotation(yaw, pitch, ref.forward[k])
+        ankles.append(target)
+        rotations.append(rot)
+    return ankles, rotations
+
+
+def _root_height(q: dict[str, torch.Tensor], ankles: list[torch.Tensor], hips: list[torch.Tensor],
+                 contacts: np.ndarray, ref: _Reference, cfg: RetargetConfig) -> torch.Tensor:
+    """(T,) height shift of the root so that each stance leg keeps the clip's hip-to-ankle
+    distance, smoothed, lowered where a stance leg could not reach (step 3)."""
+    t_count = contacts.shape[0]
+    need = np.zeros((t_count, 2))
+    cap = np.full((t_count, 2), np.inf)
+    for k, s in enumerate(_SIDES):
+        dist = (q[f"{s}_ankle"] - q[f"{s}_hip"]).norm(dim=-1).double().numpy()
+        flat = (hips[k][:, :2] - ankles[k][:, :2]).norm(dim=-1).double().numpy()
+        rise = (ankles[k][:, 2] - hips[k][:, 2]).double().numpy()
+        length = cfg.reach * (ref.thigh[k] + ref.shin[k])
+        need[:, k] = rise + np.sqrt(np.maximum(dist ** 2 - flat ** 2, (0.25 * dist) ** 2))
+        cap[contacts[:, k], k] = (rise + np.sqrt(np.maximum(length ** 2 - flat ** 2, 0.0))
+                                  )[contacts[:, k]]
+    stance = contacts.any(axis=1)
+    if not stance.any():
+        return torch.zeros(t_count)
+    share = contacts / np.maximum(contacts.sum(axis=1, keepdims=True), 1)
+    shift = (need * share).sum(axis=1)
+    frames = np.arange(t_count)
+    shift = np.interp(frames, frames[stance], shift[stance])
+    sigma = cfg.root_smooth * cfg.fps
+    shift = _smooth(shift, sigma)
+    deficit = np.minimum(0.0, cap.min(axis=1) - shift)
+    width = 2 * max(1, int(round(2 * sigma))) + 1
+    shift = shift + np.minimum(_smooth(minimum_filter1d(deficit, width, mode="nearest"), sigma),
+                               deficit)
+    return torch.from_numpy(shift).float()
+
+
+def _swing_weights(contact: np.ndarray, cfg: RetargetConfig) -> torch.Tensor:
+    """(T,) share of the clip's own hip-to-ankle distance a swing frame keeps (its knee angle):
+    0 on contact frames, rising by a smoothstep to 1 over :attr:`RetargetConfig.swing_blend`
+    seconds away from the nearest contact frame."""
+    t_count = len(contact)
+    if not contact.any():
+        return torch.ones(t_count)
+    frames = np.arange(t_count)
+    known = np.flatnonzero(contact)
+    after = np.searchsorted(known, frames).clip(0, len(known) - 1)
+    before = (after - 1).clip(0, len(known) - 1)
+    gap = np.minimum(np.abs(known[after] - frames), np.abs(known[before] - frames))
+    u = np.clip(gap / max(cfg.swing_blend * cfg.fps, 1e-9), 0.0, 1.0)
+    return torch.from_numpy(u * u * (3.0 - 2.0 * u)).float()
+
+
+def _legs(rot: torch.Tensor, body: BodyModel, ref: _Reference, globals_: dict[str, torch.Tensor],
+          hips: list[torch.Tensor], ankles: list[torch.Tensor],
+          feet: list[torch.Tensor]) -> None:
+    """Two-bone IK of both legs onto the ankle targets, in place on ``rot`` (step 3)."""
+    j = ref.joints
+    x_axis = j.new_tensor([1.0, 0.0, 0.0])
+    g_root = globals_["root"]
+    for k, s in enumerate(_SIDES):
+        hp, kn, an = (_index(body, ANNY_JOINTS[n][k]) for n in ("hip", "knee", "ankle"))
+        u_thigh, u_shin = j[kn] - j[hp], j[an] - j[kn]
+        knee_forward = plant.unit(torch.linalg.cross(u_thigh, x_axis))
+        pole = _apply(globals_[f"{s}_thigh"], knee_forward)
+        knee, axis = plant.two_bone_ik(hips[k], ankles[k], pole, ref.thigh[k], ref.shin[k])
+        g_thigh = plant.align(knee - hips[k], axis, u_thigh, x_axis)
+        g_shin = plant.align(ankles[k] - knee, axis, u_shin, x_axis)
+        rot[:, hp] = g_root.transpose(-1, -2) @ g_thigh
+        rot[:, kn] = g_thigh.transpose(-1, -2) @ g_shin
+        rot[:, an] = g_shin.transpose(-1, -2) @ feet[k]
+
+
+def retarget_clip(clip: MocapClip, body: BodyModel, shape: torch.Tensor | None = None,
+                  roles: Mapping[str, str] | None = None,
+                  config: RetargetConfig | None = None) -> RetargetResult:
+    """Retarget a motion-capture clip onto Anny (module docstring).
+
+    Args:
+        clip: joint positions (z-up, meters, any frame rate), e.g. from ``read_bvh``.
+        body: an Anny body model (``goalgrasp.body.anny_body.AnnyBody``, ``anny-notoes`` rig).
+        shape: (S,) or (1, S) body shape; default ``body.default_shape()``.
+        roles: optional role -> clip joint name overrides
+            (``goalgrasp.synth.mocap_roles.SKELETON_ROLES``).
+        config: :class:`RetargetConfig`.
+    Returns:
+        :class:`RetargetResult` at ``config.fps``.
+    """
+    cfg = config or RetargetConfig()
+    found = skeleton_roles(clip.joint_names, roles)
+    shape = body.default_shape() if shape is None else shape
+    shape = shape.reshape(1, -1).to(body.dtype)
+    ref = _reference(body, shape)
+    lead = lead_in_frames(clip, found)
+    ready = prepare_clip(clip, cfg.fps, found)
+    p = torch.from_numpy(ready.positions).float()
+    legs = [(p[:, found[f"{s}_hip"]] - p[:, found[f"{s}_knee"]]).norm(dim=-1)
+            + (p[:, found[f"{s}_knee"]] - p[:, found[f"{s}_ankle"]]).norm(dim=-1)
+            for s in _SIDES]
+    clip_leg = float(torch.stack(legs).mean(0).median())
+    scale = 0.5 * sum(t + s for t, s in zip(ref.thigh, ref.shin, strict=True)) / clip_leg
+    q = {role: scale * p[:, index] for role, index in found.items()}
+    contacts = np.stack([plant.clip_contacts(
+        q[f"{s}_ankle"].double().numpy(), q[f"{s}_toe"].double().numpy(), cfg.fps,
+        cfg.contact_speed, cfg.contact_height, cfg.floor_window, cfg.min_contact,
+        cfg.min_swing) for s in _SIDES], axis=1)
+
+    rot, globals_ = _transfer(body, ref, q, cfg)
+    g_root = globals_["root"]
+    j = ref.joints
+    hip_rest = [j[_index(body, n)] for n in ANNY_JOINTS["hip"]]
+    mid = 0.5 * (q["left_hip"] + q["right_hip"])
+    translation = mid - _apply(g_root, 0.5 * (hip_rest[0] + hip_rest[1]))
+    ankles, feet = _feet(q, contacts, ref, cfg)
+    hips = [translation + _apply(g_root, h) for h in hip_rest]
+    shift = _root_height(q, ankles, hips, contacts, ref, cfg)
+    up = torch.tensor([0.0, 0.0, 1.0])
+    translation = translation + shift[:, None] * up
+    hips = [h + shift[:, None] * up for h in hips]
+    rest = body.rest(shape, vertex_ids=ref.sole_ids)
+    swing = [_swing_weights(contacts[:, k], cfg) for k in range(2)]
+    dist = [(q[f"{s}_ankle"] - q[f"{s}_hip"]).norm(dim=-1) for s in _SIDES]
+    fix = [torch.zeros(len(shift)), torch.zeros(len(shift))]
+    for step in range(cfg.passes + 1):
+        targets = []
+        for k in range(2):
+            along = ankles[k] - hips[k]
+            reach = along.norm(dim=-1)
+            keep = reach + swing[k] * (dist[k] - reach)
+            targets.append(hips[k] + plant.unit(along) * keep[:, None] + fix[k][:, None] * up)
+        _legs(rot, body, ref, globals_, hips, targets, feet)
+        if step == cfg.passes:
+            break
+        with torch.no_grad():
+            soles = body.pose(rest, rot.to(body.dtype), translation.to(body.dtype)).vertices
+        for k in range(2):
+            part = soles[:, : ref.n_left] if k == 0 else soles[:, ref.n_left:]
+            low = part[..., 2].min(dim=1).values.float()
+            known = torch.from_numpy(contacts[:, k])
+            fix[k] = fix[k] + torch.where(known, -low, (cfg.clearance - low).clamp_min(0.0))
+    return RetargetResult(rotations=rot.float().contiguous(),
+                          translation=translation.float().contiguous(),
+                          shape=shape[0].float().clone(), contacts=contacts, fps=float(cfg.fps),
+                          source=clip.source, scale=float(scale), lead_in=int(lead))
+
+
+def retarget_points(body: BodyModel, result: RetargetResult
+                    ) -> tuple[torch.Tensor, dict[str, int], torch.Tensor]:
+    """Joint positions, naturalness roles and sole vertices of a retargeted motion.
+
+    Args:
+        body: the body model the result was made for.
+        result: :class:`RetargetResult`.
+    Returns:
+        ``(points, roles, soles)``: (T, J + 2, 3) the body's joints followed by a toe point per
+        foot (left, right: the front of the sole, rigid with the foot), meters; role -> index
+        for ``goalgrasp.metrics.naturalness``; (T, n, 3) the sole vertices of both feet.
+    """
+    shape = result.shape.reshape(1, -1).to(body.dtype)
+    ref = _reference(body, shape)
+    with torch.no_grad():
+        out = body(result.rotations.to(body.dtype), result.translation.to(body.dtype),
+                   shape, vertex_ids=ref.sole_ids)
+    joints, soles = out.joints.float(), out.vertices.float()
+    toes = [soles[:, ids].mean(dim=1) for ids in ref.toe_ids]
+    n = joints.shape[1]
+    roles = {"pelvis": _index(body, "root"), "neck_base": _index(body, "neck01"),
+             "head": _index(body, "head"), "left_toe": n, "right_toe": n + 1}
+    for k, s in enumerate(_SIDES):
+        for role in ("hip", "knee", "ankle", "wrist"):
+            roles[f"{s}_{role}"] = _index(body, ANNY_JOINTS[role][k])
+        roles[f"{s}_eye"] = _index(body, ANNY_JOINTS["eyes"][k])
+    return torch.cat([joints, torch.stack(toes, dim=1)], dim=1), roles, soles
