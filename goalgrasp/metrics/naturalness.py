@@ -22,7 +22,9 @@ Definitions (thresholds are the module constants, each a keyword argument where 
   minus its minimum over the walking frames (both knees; all frames when none walks).
 - **trunk lean**: the angle of pelvis -> neck base from vertical, along ``l`` (lateral, positive
   towards the left) and along ``f`` (forward, positive forwards); summary: median of the absolute
-  angle over the walking frames (all frames when none walks).
+  angle over the walking frames (all frames when none walks). The pelvis end is the midpoint of
+  the hip joints, not the ``pelvis`` point: skeletons put their root joint anywhere from the hip
+  joints' height (Anny) to 10 cm above them (CMU ASF), which alone tilts the line by degrees.
 - **head roll**: the angle of the eye line (left eye - right eye) from horizontal, positive when
   the left eye is higher; summary as for the lean.
 - **foot strikes**: a foot's (the mean of its ankle and toe) horizontal speed, by central
@@ -143,10 +145,6 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
 
 
-def _degrees(x: np.ndarray) -> np.ndarray:
-    return np.degrees(x)
-
-
 def _median_abs(x: np.ndarray, mask: np.ndarray) -> float:
     part = x[mask] if mask.any() else x
     return float(np.median(np.abs(part)))
@@ -202,17 +200,21 @@ def knee_angles(positions: ArrayLike, roles: Mapping[str, int]) -> np.ndarray:
         a = _unit(_point(p, roles, f"{side}_hip") - knee)
         b = _unit(_point(p, roles, f"{side}_ankle") - knee)
         out.append(np.arccos(np.clip((a * b).sum(-1), -1.0, 1.0)))
-    return _degrees(np.stack(out, axis=-1))
+    return np.degrees(np.stack(out, axis=-1))
+
+
+def _hip_centre(p: np.ndarray, roles: Mapping[str, int]) -> np.ndarray:
+    return 0.5 * (_point(p, roles, "left_hip") + _point(p, roles, "right_hip"))
 
 
 def trunk_lean(positions: ArrayLike, roles: Mapping[str, int]) -> np.ndarray:
     """(T, 2) lateral (towards the left, along ``l``) and forward (along ``f``) angles of
-    pelvis -> neck base from vertical, degrees."""
+    pelvis centre (the hip joints' midpoint) -> neck base from vertical, degrees."""
     p = _positions(positions)
-    v = _point(p, roles, "neck_base") - _point(p, roles, "pelvis")
+    v = _point(p, roles, "neck_base") - _hip_centre(p, roles)
     lat, fwd = lateral_axis(p, roles), facing_axis(p, roles)
     up = v[:, 2]
-    return _degrees(np.stack([np.arctan2((v * lat).sum(-1), up),
+    return np.degrees(np.stack([np.arctan2((v * lat).sum(-1), up),
                               np.arctan2((v * fwd).sum(-1), up)], axis=-1))
 
 
@@ -221,7 +223,7 @@ def head_roll(positions: ArrayLike, roles: Mapping[str, int]) -> np.ndarray:
     the left eye is higher."""
     p = _positions(positions)
     e = _point(p, roles, "left_eye") - _point(p, roles, "right_eye")
-    return _degrees(np.arctan2(e[:, 2], np.linalg.norm(e[:, :2], axis=-1)))
+    return np.degrees(np.arctan2(e[:, 2], np.linalg.norm(e[:, :2], axis=-1)))
 
 
 # --- feet --------------------------------------------------------------------------------------

@@ -5,11 +5,13 @@ world frame, **+z up, meters**, torch float32 unless said otherwise. A *foot pos
 foot's world rotation (its chained rotation ``F`` of the body model) and the ankle's position.
 
 - **Stance** (:func:`clip_contacts`): a foot of the (scaled) clip is in contact when the slower
-  of its ankle and toe moves horizontally slower than ``speed`` and the lower of them is within
+  of its ankle and toe moves horizontally slower than ``speed`` (the faster slower than
+  ``pivot_speed``) and the lower of them is within
   ``height`` of its local floor (the running minimum of its height over ``floor_window``
   seconds); gaps shorter than ``min_swing`` are filled, then runs shorter than ``min_contact``
-  dropped. Taking the slower point keeps the heel strike (the ankle is nearly still while the
-  toe comes down) and the push-off (the toe is still while the heel rises).
+  dropped; a short moment with neither foot down goes to the landing foot
+  (:func:`close_flight`). Taking the slower point keeps the heel strike (the ankle is nearly
+  still while the toe comes down) and the push-off (the toe is still while the heel rises).
 - **Foot orientation** (:func:`foot_rotation`): from the clip's ankle -> toe yaw and pitch; the
   pitch is measured from the clip's own flat stance (its median over the still stance frames),
   so a skeleton whose toe point sits lower or higher than the ankle does not tilt the foot.
@@ -39,6 +41,8 @@ __all__ = [
     "align",
     "contact_runs",
     "clip_contacts",
+    "close_flight",
+    "unloading",
     "foot_angles",
     "foot_rotation",
     "fill_offsets",
@@ -80,20 +84,23 @@ def _horizontal_speed(p: np.ndarray, fps: float) -> np.ndarray:
     return np.linalg.norm(np.gradient(p[:, :2], axis=0), axis=-1) * fps
 
 
-def clip_contacts(ankle: np.ndarray, toe: np.ndarray, fps: float, speed: float = 0.3,
-                  height: float = 0.05, floor_window: float = 1.5, min_contact: float = 0.1,
-                  min_swing: float = 0.1) -> np.ndarray:
+def clip_contacts(ankle: np.ndarray, toe: np.ndarray, fps: float, speed: float = 0.6,
+                  height: float = 0.04, floor_window: float = 1.0, min_contact: float = 0.1,
+                  min_swing: float = 0.1, pivot_speed: float = 1.5) -> np.ndarray:
     """(T,) bool contact of one foot of a clip (module docstring, "Stance").
 
     Args:
         ankle, toe: (T, 3) positions, meters, z up, T >= 2.
         fps: frames per second.
         speed: m/s; height, meters; floor_window, min_contact, min_swing: seconds.
+        pivot_speed: m/s the faster of the two points may move (a heel rising about the toe);
+            above it the foot turns on one point (a pivot), which is a new placement.
     """
     if ankle.shape != toe.shape or ankle.ndim != 2 or ankle.shape[1] != 3 or len(ankle) < 2:
         raise ValueError(f"ankle and toe must both be (T, 3) with T >= 2, got {ankle.shape} and "
                          f"{toe.shape}.")
-    slow = np.minimum(_horizontal_speed(ankle, fps), _horizontal_speed(toe, fps)) < speed
+    speeds = np.stack([_horizontal_speed(ankle, fps), _horizontal_speed(toe, fps)])
+    slow = (speeds.min(axis=0) < speed) & (speeds.max(axis=0) < pivot_speed)
     window = 2 * (max(1, int(round(floor_window * fps))) // 2) + 1
     low = np.minimum(ankle[:, 2] - minimum_filter1d(ankle[:, 2], window, mode="nearest"),
                      toe[:, 2] - minimum_filter1d(toe[:, 2], window, mode="nearest")) < height
@@ -105,6 +112,38 @@ def clip_contacts(ankle: np.ndarray, toe: np.ndarray, fps: float, speed: float =
         if b - a + 1 < max(1, round(min_contact * fps)):
             contact[a:b + 1] = False
     return contact
+
+
+def close_flight(contacts: np.ndarray, max_gap: int) -> np.ndarray:
+    """(T, 2) contacts where every gap of at most ``max_gap`` frames with neither foot down
+    (between two contacts, not at the ends) is given to the foot that lands after it, if that is
+    not the foot that left before it, from the gap's first frame minus one (one frame of double
+    support). A walk has no flight phase:
+    such gaps come from a clip whose landing foot still slides."""
+    out = np.asarray(contacts, dtype=bool).copy()
+    for a, b in contact_runs(~out.any(axis=1)):
+        if a == 0 or b == len(out) - 1 or b - a + 1 > max_gap:
+            continue
+        for k in np.flatnonzero(out[b + 1] & ~out[a - 1]):
+            out[a - 1:b + 1, k] = True
+    return out
+
+
+def unloading(contacts: np.ndarray, height: float) -> np.ndarray:
+    """(T, 2) ground heights of the planted feet: ``height`` for the foot about to leave in
+    double support (the foot whose contact run ends first), 0 otherwise. So the body's lowest
+    point is the landing foot's from the moment it is down, and the leaving foot's last planted
+    frame is never the lowest point when it lifts (the paper's sliding metric)."""
+    c = np.asarray(contacts, dtype=bool)
+    ends = np.full(c.shape, -1)
+    for k in range(c.shape[1]):
+        for a, b in contact_runs(c[:, k]):
+            ends[a:b + 1, k] = b
+    out = np.zeros(c.shape)
+    both = c.all(axis=1)
+    out[both & (ends[:, 0] < ends[:, 1]), 0] = height
+    out[both & (ends[:, 1] < ends[:, 0]), 1] = height
+    return out
 
 
 # --- foot orientation ----------------------------------------------------------------------------

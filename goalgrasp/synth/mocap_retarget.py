@@ -82,14 +82,20 @@ class RetargetConfig:
     """m/s (Anny-scaled clip): the slower of a foot's ankle and toe is slower in contact. Not
     lower: the Daz-friendly CMU clips' feet slide at 0.3-0.6 m/s at heel strike and push-off
     (their skeleton is not the subject's)."""
-    contact_height: float = 0.03
+    pivot_speed: float = 1.5
+    """m/s: the faster of a foot's ankle and toe is slower in contact (a foot turning on its toe
+    or heel faster than that is re-placed)."""
+    contact_height: float = 0.04
     """Meters above the foot's local floor within which it may be in contact."""
-    floor_window: float = 1.5
+    floor_window: float = 1.0
     """Seconds of the running minimum that gives a foot's local floor."""
     min_contact: float = 0.1
     """Seconds: shorter contacts are dropped."""
     min_swing: float = 0.1
     """Seconds: shorter gaps between contacts are filled."""
+    max_flight: float = 0.1
+    """Seconds: a shorter moment with neither foot down goes to the landing foot (a walk has
+    no flight phase)."""
     flat_deadband_deg: float = 3.0
     """Degrees of foot pitch (from the clip's flat stance) within which a planted foot is flat."""
     straight_deg: float = 20.0
@@ -106,6 +112,9 @@ class RetargetConfig:
     clearance: float = 0.005
     """Meters a swing foot's lowest sole point stays above the ground (so the lowest point of
     the body is the planted foot's)."""
+    unload: float = 0.001
+    """Meters the leaving foot stands above the ground in double support
+    (``mocap_plant.unloading``)."""
 
     def __post_init__(self) -> None:
         if not self.fps > 0:
@@ -205,6 +214,30 @@ def _power(rotation: torch.Tensor, share: float) -> torch.Tensor:
     return roma.rotvec_to_rotmat(roma.rotmat_to_rotvec(rotation) * share)
 
 
+def _spread(rot: torch.Tensor, joints: torch.Tensor, chain: list[int], g_parent: torch.Tensor,
+            g_target: torch.Tensor, direction: torch.Tensor, base: torch.Tensor) -> torch.Tensor:
+    """Spread the rotation from ``g_parent`` to ``g_target`` evenly over the joints of
+    ``chain`` (each the parent of the next; its last entry is the tip joint), in place on
+    ``rot``, turned as a whole so that ``base`` (T, 3) plus the chain's span points along
+    ``direction`` (T, 3). Returns the (T, 3, 3) world rotation of the chain's last joint."""
+    links = chain[:-1]
+    piece = _power(g_parent.transpose(-1, -2) @ g_target, 1.0 / len(links))
+    span = torch.zeros_like(base)
+    world = g_parent
+    for a, b in zip(chain[:-1], chain[1:], strict=True):
+        world = world @ piece
+        span = span + _apply(world, joints[b] - joints[a])
+    turn = torch.eye(3).expand_as(piece)
+    for _ in range(2):  # the base does not turn with the chain: converge in two steps
+        now = plant.unit(base + _apply(turn, span))
+        turn = _rotation_between(now, plant.unit(direction)) @ turn
+    for k, index in enumerate(links):
+        rot[:, index] = piece
+        if k == 0:
+            rot[:, index] = g_parent.transpose(-1, -2) @ turn @ g_parent @ piece
+    return turn @ g_target
+
+
 def _rotation_between(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """(T, 3, 3) smallest rotations taking unit vectors ``a`` to ``b`` (T, 3)."""
     axis = torch.linalg.cross(a, b)
@@ -250,9 +283,9 @@ def _transfer(body: BodyModel, ref: _Reference, q: dict[str, torch.Tensor],
     g_trunk = plant.align(q["neck_base"] - mid, q["left_shoulder"] - q["right_shoulder"],
                           j[at["neck01"]] - 0.5 * (hips[0] + hips[1]),
                           shoulders[0] - shoulders[1])
-    piece = _power(g_root.transpose(-1, -2) @ g_trunk, 1.0 / len(ANNY_JOINTS["spine"]))
-    for name in ANNY_JOINTS["spine"]:
-        rot[:, at[name]] = piece
+    chain = [at[n] for n in ANNY_JOINTS["spine"]] + [at["neck01"]]
+    base = _apply(g_root, j[chain[0]] - 0.5 * (hips[0] + hips[1]))
+    g_trunk = _spread(rot, j, chain, g_root, g_trunk, q["neck_base"] - mid, base)
     g_neck = g_trunk
     if "head" in q:
         eyes = [j[at[n]] for n in ANNY_JOINTS["eyes"]]
@@ -260,9 +293,9 @@ def _transfer(body: BodyModel, ref: _Reference, q: dict[str, torch.Tensor],
                 else q["left_shoulder"] - q["right_shoulder"])
         g_neck = plant.align(q["head"] - q["neck_base"], side, j[at["head"]] - j[at["neck01"]],
                              eyes[0] - eyes[1])
-        piece = _power(g_trunk.transpose(-1, -2) @ g_neck, 1.0 / len(ANNY_JOINTS["neck"]))
-        for name in ANNY_JOINTS["neck"]:
-            rot[:, at[name]] = piece
+        chain = [at[n] for n in ANNY_JOINTS["neck"]] + [at["head"]]
+        g_neck = _spread(rot, j, chain, g_trunk, g_neck, q["head"] - q["neck_base"],
+                         torch.zeros_like(mid))
         if "left_eye" in q and "right_eye" in q:  # the head turns the eye line onto the clip's
             turn = _rotation_between(_apply(g_neck, plant.unit(eyes[0] - eyes[1])),
                                      plant.unit(side))
@@ -417,7 +450,8 @@ def retarget_clip(clip: MocapClip, body: BodyModel, shape: torch.Tensor | None =
     contacts = np.stack([plant.clip_contacts(
         q[f"{s}_ankle"].double().numpy(), q[f"{s}_toe"].double().numpy(), cfg.fps,
         cfg.contact_speed, cfg.contact_height, cfg.floor_window, cfg.min_contact,
-        cfg.min_swing) for s in _SIDES], axis=1)
+        cfg.min_swing, cfg.pivot_speed) for s in _SIDES], axis=1)
+    contacts = plant.close_flight(contacts, max(1, round(cfg.max_flight * cfg.fps)))
 
     rot, globals_ = _transfer(body, ref, q, cfg)
     g_root = globals_["root"]
@@ -434,7 +468,8 @@ def retarget_clip(clip: MocapClip, body: BodyModel, shape: torch.Tensor | None =
     rest = body.rest(shape, vertex_ids=ref.sole_ids)
     swing = [_swing_weights(contacts[:, k], cfg) for k in range(2)]
     dist = [(q[f"{s}_ankle"] - q[f"{s}_hip"]).norm(dim=-1) for s in _SIDES]
-    fix = [torch.zeros(len(shift)), torch.zeros(len(shift))]
+    unload = torch.from_numpy(plant.unloading(contacts, cfg.unload)).float()
+    fix = [unload[:, 0].clone(), unload[:, 1].clone()]
     for step in range(cfg.passes + 1):
         targets = []
         for k in range(2):
@@ -451,7 +486,8 @@ def retarget_clip(clip: MocapClip, body: BodyModel, shape: torch.Tensor | None =
             part = soles[:, : ref.n_left] if k == 0 else soles[:, ref.n_left:]
             low = part[..., 2].min(dim=1).values.float()
             known = torch.from_numpy(contacts[:, k])
-            fix[k] = fix[k] + torch.where(known, -low, (cfg.clearance - low).clamp_min(0.0))
+            fix[k] = fix[k] + torch.where(known, unload[:, k] - low,
+                                          (cfg.clearance - low).clamp_min(0.0))
     return RetargetResult(rotations=rot.float().contiguous(),
                           translation=translation.float().contiguous(),
                           shape=shape[0].float().clone(), contacts=contacts, fps=float(cfg.fps),
