@@ -10,37 +10,36 @@ position), with per-frame foot contacts.
 
 Method, per frame and batched over frames (torch float32, deterministic, no optimiser):
 
-1. **The clip, ready**: its rest-pose lead-in dropped, resampled to 30 fps, then scaled by
-   ``s`` = Anny's hip-to-ankle length over the clip's (median over frames, both legs), so every
-   length, speed and the root path are Anny-sized.
-2. **Angle transfer, rest-pose differences removed**: each Anny bone's world rotation is the one
-   that turns its reference-pose direction onto the clip's bone direction in that frame, and a
-   second reference direction onto the clip's matching one (:func:`~goalgrasp.synth.mocap_plant.
-   align`): pelvis = hip line (kept level in pitch: the clip's obliquity and yaw only); trunk =
-   hip midpoint -> neck base with the shoulder line (spread evenly over ``spine05..spine01``);
-   neck = neck base -> head with the eye line (or the shoulder line), spread over
-   ``neck01..03``; upper arm and forearm = shoulder -> elbow -> wrist with the elbow's hinge
-   axis (the normal of their plane); thigh and shin = hip -> knee -> ankle with the knee's hinge
-   axis; when a hinge is nearly straight (bent less than ``straight_deg``) its axis blends into
-   the parent's (the pelvis's lateral axis, the chest's elbow axis), so the twist stays defined.
-   Head = the smallest turn of the neck's eye line onto the clip's (when the clip has eyes).
-   Foot = the clip's ankle -> toe yaw and its pitch measured from the clip's own flat stance,
-   with no roll. Clavicles, twist bones, wrists, fingers and eyes keep the reference pose.
-   Nothing is reused from the rest poses' own angles (Anny's A-pose, the clip's T-pose), only
-   directions, so those rest differences drop out.
-3. **Feet planted** (:mod:`goalgrasp.synth.mocap_plant`): stance per foot from the clip's foot
-   speed and height; each stance foot is laid flat on z = 0 at the clip's ankle position with
-   one yaw, and rolls without slipping about its heel or toe while it pitches; the swing feet
-   follow the clip's ankle path, blended into those plants, lifted where a sole would go into
-   the ground. The root height follows the clip's, shifted per frame so that each stance leg
-   keeps the clip's hip-to-ankle distance (its knee angle), smoothed, and lowered where a leg
-   could not reach. A two-bone IK per leg (hip, knee, ankle; the knee swivel from the transferred
-   thigh) then places thigh and shin; the foot keeps its planted or transferred orientation.
-   The skinned soles are checked and the ankle targets corrected (``passes`` times).
+1. **The clip, ready** (:func:`~goalgrasp.synth.mocap_roles.prepare_clip`): its rest-pose
+   lead-in dropped, resampled to 30 fps, then scaled by ``s`` = Anny's hip-to-ankle length over
+   the clip's (median over frames, both legs), so every length, speed and the root path are
+   Anny-sized.
+2. **Angle transfer, rest-pose differences removed** (:mod:`goalgrasp.synth.mocap_transfer`):
+   each bone's world rotation turns Anny's reference-pose bone direction onto the clip's, with a
+   second direction for the twist (hip line for the pelvis, shoulder line for the trunk, the
+   knee's and elbow's hinge axes for the limbs); neck and head move as the clip's deviate from
+   their mean.
+3. **Contacts** (:mod:`goalgrasp.synth.mocap_plant`): stance per foot from the clip's foot speed
+   and height; short moments with neither foot down go to the landing foot.
+4. **Feet planted**: each contact is laid flat on z = 0 with one yaw where the clip's ankle is on
+   average, and rolls without slipping about its heel or toe while the clip's foot pitches (its
+   pitch measured from the clip's own flat stance); between contacts a foot follows the clip's
+   ankle path and orientation, offset by a smoothstep from one plant to the next.
+5. **Root height**: the clip's, shifted per frame so that each stance leg keeps the clip's
+   hip-to-ankle distance (its knee angle), smoothed, and lowered where a stance leg could not
+   reach (:attr:`RetargetConfig.reach`).
+6. **Legs**: a two-bone IK per leg (the knee's swivel from the transferred thigh) onto the ankle
+   targets; swing legs keep the clip's hip-to-ankle distance from :attr:`RetargetConfig.
+   swing_blend` after a contact on; the foot keeps its planted or carried orientation. The
+   skinned soles are then checked and the targets corrected (:attr:`RetargetConfig.passes`):
+   planted soles on z = 0 (the leaving foot of a double support 1 mm up), swing soles at least
+   :attr:`RetargetConfig.clearance` above it.
 
-What is kept from the clip: the root path (scaled), the pelvis yaw and obliquity, trunk and neck
-lean and twist, arm swing with the elbows, the knee and hip motion up to the proportions of the
-two skeletons, ankle pitch, foot placement and stance width (scaled by ``s``).
+What is kept from the clip: the root path (scaled), the pelvis yaw and obliquity, trunk lean and
+twist, neck and head motion, arm swing with the elbows, the knee and hip motion (up to the two
+skeletons' thigh/shin proportions), ankle pitch, foot placement and stance width (scaled by
+``s``). What is not: pelvis tilt, wrist and finger motion, toe bending (the ``anny-notoes`` rig),
+foot roll about its long axis, and any foot skating of the clip.
 """
 
 from __future__ import annotations
@@ -50,7 +49,6 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-import roma
 import torch
 from scipy.ndimage import gaussian_filter1d, minimum_filter1d
 
@@ -58,19 +56,17 @@ from goalgrasp.body.base import BodyModel
 from goalgrasp.data.mocap import MocapClip
 from goalgrasp.synth import mocap_plant as plant
 from goalgrasp.synth.mocap_roles import lead_in_frames, prepare_clip, skeleton_roles
+from goalgrasp.synth.mocap_transfer import (
+    ANNY_JOINTS,
+    SIDES,
+    AnnyReference,
+    anny_reference,
+    apply,
+    joint_index,
+    transfer_angles,
+)
 
-__all__ = ["RetargetConfig", "RetargetResult", "retarget_clip", "retarget_points", "ANNY_JOINTS"]
-
-ANNY_JOINTS = {
-    "root": "root", "spine": ("spine05", "spine04", "spine03", "spine02", "spine01"),
-    "neck": ("neck01", "neck02", "neck03"), "head": "head", "eyes": ("eye.L", "eye.R"),
-    "hip": ("upperleg01.L", "upperleg01.R"), "knee": ("lowerleg01.L", "lowerleg01.R"),
-    "ankle": ("foot.L", "foot.R"), "shoulder": ("upperarm01.L", "upperarm01.R"),
-    "elbow": ("lowerarm01.L", "lowerarm01.R"), "wrist": ("wrist.L", "wrist.R"),
-}
-"""The Anny (``anny-notoes`` rig) joints the retargeting drives or reads; (left, right) pairs."""
-_SIDES = ("left", "right")
-
+__all__ = ["RetargetConfig", "RetargetResult", "retarget_clip", "retarget_points"]
 
 @dataclass(frozen=True)
 class RetargetConfig:
@@ -155,180 +151,16 @@ class RetargetResult:
         return int(self.rotations.shape[0])
 
 
-@dataclass
-class _Reference:
-    """Anny's reference pose (identity rotations) for one shape: joints and foot geometry."""
-
-    joints: torch.Tensor          # (J, 3) reference joint positions, root at 0
-    sole_ids: torch.Tensor        # (n_l + n_r,) sole vertex ids, left then right
-    n_left: int                   # how many of them are the left sole's
-    sole: list[torch.Tensor]      # per side (n, 3) sole points relative to the ankle
-    heel: list[torch.Tensor]      # per side (3,) heel pivot relative to the ankle
-    toe: list[torch.Tensor]       # per side (3,) toe pivot relative to the ankle
-    forward: list[torch.Tensor]   # per side (3,) horizontal heel -> toe direction
-    toe_ids: list[torch.Tensor]   # per side positions (into that side's sole) of the toe points
-    thigh: list[float]            # per side hip-knee length, meters
-    shin: list[float]             # per side knee-ankle length, meters
-
-
-def _index(body: BodyModel, name: str) -> int:
-    if name not in body.joint_names:
-        raise ValueError(f"retarget_clip drives Anny's joints; body {body.name!r} has no joint "
-                         f"{name!r} (use goalgrasp.body.anny_body.AnnyBody()).")
-    return body.joint_names.index(name)
-
-
-def _reference(body: BodyModel, shape: torch.Tensor) -> _Reference:
-    regions = body.regions
-    ids = torch.cat([regions.left_sole, regions.right_sole]).long()
-    with torch.no_grad():
-        rest = body.rest(shape, vertex_ids=ids)
-        eye = body.identity_pose(1).to(shape.dtype)
-        out = body.pose(rest, eye, torch.zeros(1, 3, dtype=shape.dtype))
-    joints, verts = out.joints[0].float(), out.vertices[0].float()
-    n_left = len(regions.left_sole)
-    sole, heel, toe, forward, toe_ids, thigh, shin = [], [], [], [], [], [], []
-    for k, part in enumerate((verts[:n_left], verts[n_left:])):
-        hip, knee, ankle = (joints[_index(body, ANNY_JOINTS[j][k])] for j in
-                            ("hip", "knee", "ankle"))
-        rel = part - ankle
-        along = -rel[:, 1]  # the body faces -y: forward coordinate
-        front = torch.nonzero(along >= along.max() - 0.03)[:, 0]
-        heel_pt = rel[along <= along.min() + 0.02].mean(0)
-        toe_pt = rel[front].mean(0)
-        heel_pt[2] = toe_pt[2] = rel[:, 2].min()
-        f = toe_pt - heel_pt
-        f[2] = 0.0
-        sole.append(rel)
-        heel.append(heel_pt)
-        toe.append(toe_pt)
-        forward.append(plant.unit(f))
-        toe_ids.append(front + (0 if k == 0 else n_left))
-        thigh.append(float((knee - hip).norm()))
-        shin.append(float((ankle - knee).norm()))
-    return _Reference(joints, ids, n_left, sole, heel, toe, forward, toe_ids, thigh, shin)
-
-
-def _power(rotation: torch.Tensor, share: float) -> torch.Tensor:
-    """(..., 3, 3) the rotation about the same axis by ``share`` of its angle."""
-    return roma.rotvec_to_rotmat(roma.rotmat_to_rotvec(rotation) * share)
-
-
-def _spread(rot: torch.Tensor, joints: torch.Tensor, chain: list[int], g_parent: torch.Tensor,
-            g_target: torch.Tensor, direction: torch.Tensor, base: torch.Tensor) -> torch.Tensor:
-    """Spread the rotation from ``g_parent`` to ``g_target`` evenly over the joints of
-    ``chain`` (each the parent of the next; its last entry is the tip joint), in place on
-    ``rot``, turned as a whole so that ``base`` (T, 3) plus the chain's span points along
-    ``direction`` (T, 3). Returns the (T, 3, 3) world rotation of the chain's last joint."""
-    links = chain[:-1]
-    piece = _power(g_parent.transpose(-1, -2) @ g_target, 1.0 / len(links))
-    span = torch.zeros_like(base)
-    world = g_parent
-    for a, b in zip(chain[:-1], chain[1:], strict=True):
-        world = world @ piece
-        span = span + _apply(world, joints[b] - joints[a])
-    turn = torch.eye(3).expand_as(piece)
-    for _ in range(2):  # the base does not turn with the chain: converge in two steps
-        now = plant.unit(base + _apply(turn, span))
-        turn = _rotation_between(now, plant.unit(direction)) @ turn
-    for k, index in enumerate(links):
-        rot[:, index] = piece
-        if k == 0:
-            rot[:, index] = g_parent.transpose(-1, -2) @ turn @ g_parent @ piece
-    return turn @ g_target
-
-
-def _rotation_between(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """(T, 3, 3) smallest rotations taking unit vectors ``a`` to ``b`` (T, 3)."""
-    axis = torch.linalg.cross(a, b)
-    angle = torch.atan2(axis.norm(dim=-1), (a * b).sum(-1))
-    return roma.rotvec_to_rotmat(plant.unit(axis) * angle[:, None])
-
-
-def _hinge_axis(a: torch.Tensor, b: torch.Tensor, c: torch.Tensor, fallback: torch.Tensor,
-                straight: float) -> torch.Tensor:
-    """(T, 3) hinge axis of the chain a -> b -> c (the normal of its plane, on the side of
-    ``fallback``), blended into ``fallback`` as the chain straightens below ``straight`` rad."""
-    upper, lower = b - a, c - b
-    n = torch.linalg.cross(upper, lower)
-    sin = n.norm(dim=-1) / (upper.norm(dim=-1) * lower.norm(dim=-1)).clamp_min(1e-9)
-    n = plant.unit(n)
-    fb = plant.unit(fallback)
-    n = torch.where(((n * fb).sum(-1) < 0)[:, None], -n, n)
-    w = (sin / math.sin(straight)).clamp(0.0, 1.0)[:, None]
-    return plant.unit(w * n + (1.0 - w) * fb)
-
-
-def _apply(rot: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
-    """(T, 3) rotations (T, 3, 3) applied to vectors (3,) or (T, 3)."""
-    return (rot @ v.expand(rot.shape[0], 3)[..., None])[..., 0]
-
-
-def _transfer(body: BodyModel, ref: _Reference, q: dict[str, torch.Tensor],
-              cfg: RetargetConfig) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-    """Local rotations of the trunk, neck and arms, and the root, trunk and thigh world
-    rotations (step 2 of the module docstring)."""
-    t_count = q["pelvis"].shape[0]
-    j = ref.joints
-    at = {name: _index(body, name) for group in ANNY_JOINTS.values()
-          for name in ((group,) if isinstance(group, str) else group)}
-    rot = torch.eye(3).expand(t_count, len(body.joint_names), 3, 3).clone()
-    x_axis, z_axis = j.new_tensor([1.0, 0.0, 0.0]), j.new_tensor([0.0, 0.0, 1.0])
-    up = z_axis.expand(t_count, 3)
-    hips = [j[at[n]] for n in ANNY_JOINTS["hip"]]
-    shoulders = [j[at[n]] for n in ANNY_JOINTS["shoulder"]]
-    g_root = plant.align(q["left_hip"] - q["right_hip"], up, hips[0] - hips[1], z_axis)
-    rot[:, at["root"]] = g_root
-    mid = 0.5 * (q["left_hip"] + q["right_hip"])
-    g_trunk = plant.align(q["neck_base"] - mid, q["left_shoulder"] - q["right_shoulder"],
-                          j[at["neck01"]] - 0.5 * (hips[0] + hips[1]),
-                          shoulders[0] - shoulders[1])
-    chain = [at[n] for n in ANNY_JOINTS["spine"]] + [at["neck01"]]
-    base = _apply(g_root, j[chain[0]] - 0.5 * (hips[0] + hips[1]))
-    g_trunk = _spread(rot, j, chain, g_root, g_trunk, q["neck_base"] - mid, base)
-    g_neck = g_trunk
-    if "head" in q:
-        eyes = [j[at[n]] for n in ANNY_JOINTS["eyes"]]
-        side = (q["left_eye"] - q["right_eye"] if "left_eye" in q and "right_eye" in q
-                else q["left_shoulder"] - q["right_shoulder"])
-        g_neck = plant.align(q["head"] - q["neck_base"], side, j[at["head"]] - j[at["neck01"]],
-                             eyes[0] - eyes[1])
-        chain = [at[n] for n in ANNY_JOINTS["neck"]] + [at["head"]]
-        g_neck = _spread(rot, j, chain, g_trunk, g_neck, q["head"] - q["neck_base"],
-                         torch.zeros_like(mid))
-        if "left_eye" in q and "right_eye" in q:  # the head turns the eye line onto the clip's
-            turn = _rotation_between(_apply(g_neck, plant.unit(eyes[0] - eyes[1])),
-                                     plant.unit(side))
-            rot[:, at["head"]] = g_neck.transpose(-1, -2) @ turn @ g_neck
-    straight = math.radians(cfg.straight_deg)
-    thighs = []
-    for k, s in enumerate(_SIDES):
-        sh, el, wr = (at[ANNY_JOINTS[n][k]] for n in ("shoulder", "elbow", "wrist"))
-        u_up, u_low = j[el] - j[sh], j[wr] - j[el]
-        n_rest = plant.unit(torch.linalg.cross(u_up, u_low))
-        axis = _hinge_axis(q[f"{s}_shoulder"], q[f"{s}_elbow"], q[f"{s}_wrist"],
-                           _apply(g_trunk, n_rest), straight)
-        g_up = plant.align(q[f"{s}_elbow"] - q[f"{s}_shoulder"], axis, u_up, n_rest)
-        g_low = plant.align(q[f"{s}_wrist"] - q[f"{s}_elbow"], axis, u_low, n_rest)
-        rot[:, sh] = g_trunk.transpose(-1, -2) @ g_up
-        rot[:, el] = g_up.transpose(-1, -2) @ g_low
-        hp, kn = at[ANNY_JOINTS["hip"][k]], at[ANNY_JOINTS["knee"][k]]
-        axis = _hinge_axis(q[f"{s}_hip"], q[f"{s}_knee"], q[f"{s}_ankle"],
-                           _apply(g_root, x_axis), straight)
-        thighs.append(plant.align(q[f"{s}_knee"] - q[f"{s}_hip"], axis, j[kn] - j[hp], x_axis))
-    return rot, {"root": g_root, "left_thigh": thighs[0], "right_thigh": thighs[1]}
-
-
 def _smooth(x: np.ndarray, sigma: float) -> np.ndarray:
     return gaussian_filter1d(x, sigma, mode="nearest") if sigma > 0 else x
 
 
-def _feet(q: dict[str, torch.Tensor], contacts: np.ndarray, ref: _Reference,
+def _feet(q: dict[str, torch.Tensor], contacts: np.ndarray, ref: AnnyReference,
           cfg: RetargetConfig) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
     """Ankle targets (T, 3) and foot world rotations (T, 3, 3) per side (step 3: planted
     contacts, swings carried from the clip)."""
     ankles, rotations = [], []
-    for k, s in enumerate(_SIDES):
+    for k, s in enumerate(SIDES):
         ankle, toe = q[f"{s}_ankle"], q[f"{s}_toe"]
         yaw, pitch = plant.foot_angles(ankle, toe)
         a_np, t_np = ankle.double().numpy(), toe.double().numpy()
@@ -352,13 +184,13 @@ def _feet(q: dict[str, torch.Tensor], contacts: np.ndarray, ref: _Reference,
 
 
 def _root_height(q: dict[str, torch.Tensor], ankles: list[torch.Tensor], hips: list[torch.Tensor],
-                 contacts: np.ndarray, ref: _Reference, cfg: RetargetConfig) -> torch.Tensor:
+                 contacts: np.ndarray, ref: AnnyReference, cfg: RetargetConfig) -> torch.Tensor:
     """(T,) height shift of the root so that each stance leg keeps the clip's hip-to-ankle
     distance, smoothed, lowered where a stance leg could not reach (step 3)."""
     t_count = contacts.shape[0]
     need = np.zeros((t_count, 2))
     cap = np.full((t_count, 2), np.inf)
-    for k, s in enumerate(_SIDES):
+    for k, s in enumerate(SIDES):
         dist = (q[f"{s}_ankle"] - q[f"{s}_hip"]).norm(dim=-1).double().numpy()
         flat = (hips[k][:, :2] - ankles[k][:, :2]).norm(dim=-1).double().numpy()
         rise = (ankles[k][:, 2] - hips[k][:, 2]).double().numpy()
@@ -398,18 +230,18 @@ def _swing_weights(contact: np.ndarray, cfg: RetargetConfig) -> torch.Tensor:
     return torch.from_numpy(u * u * (3.0 - 2.0 * u)).float()
 
 
-def _legs(rot: torch.Tensor, body: BodyModel, ref: _Reference, globals_: dict[str, torch.Tensor],
+def _legs(rot: torch.Tensor, body: BodyModel, ref: AnnyReference, globals_: dict[str, torch.Tensor],
           hips: list[torch.Tensor], ankles: list[torch.Tensor],
           feet: list[torch.Tensor]) -> None:
     """Two-bone IK of both legs onto the ankle targets, in place on ``rot`` (step 3)."""
     j = ref.joints
     x_axis = j.new_tensor([1.0, 0.0, 0.0])
     g_root = globals_["root"]
-    for k, s in enumerate(_SIDES):
-        hp, kn, an = (_index(body, ANNY_JOINTS[n][k]) for n in ("hip", "knee", "ankle"))
+    for k, s in enumerate(SIDES):
+        hp, kn, an = (joint_index(body, ANNY_JOINTS[n][k]) for n in ("hip", "knee", "ankle"))
         u_thigh, u_shin = j[kn] - j[hp], j[an] - j[kn]
         knee_forward = plant.unit(torch.linalg.cross(u_thigh, x_axis))
-        pole = _apply(globals_[f"{s}_thigh"], knee_forward)
+        pole = apply(globals_[f"{s}_thigh"], knee_forward)
         knee, axis = plant.two_bone_ik(hips[k], ankles[k], pole, ref.thigh[k], ref.shin[k])
         g_thigh = plant.align(knee - hips[k], axis, u_thigh, x_axis)
         g_shin = plant.align(ankles[k] - knee, axis, u_shin, x_axis)
@@ -437,37 +269,37 @@ def retarget_clip(clip: MocapClip, body: BodyModel, shape: torch.Tensor | None =
     found = skeleton_roles(clip.joint_names, roles)
     shape = body.default_shape() if shape is None else shape
     shape = shape.reshape(1, -1).to(body.dtype)
-    ref = _reference(body, shape)
+    ref = anny_reference(body, shape)
     lead = lead_in_frames(clip, found)
     ready = prepare_clip(clip, cfg.fps, found)
     p = torch.from_numpy(ready.positions).float()
     legs = [(p[:, found[f"{s}_hip"]] - p[:, found[f"{s}_knee"]]).norm(dim=-1)
             + (p[:, found[f"{s}_knee"]] - p[:, found[f"{s}_ankle"]]).norm(dim=-1)
-            for s in _SIDES]
+            for s in SIDES]
     clip_leg = float(torch.stack(legs).mean(0).median())
-    scale = 0.5 * sum(t + s for t, s in zip(ref.thigh, ref.shin, strict=True)) / clip_leg
+    scale = ref.leg / clip_leg
     q = {role: scale * p[:, index] for role, index in found.items()}
     contacts = np.stack([plant.clip_contacts(
         q[f"{s}_ankle"].double().numpy(), q[f"{s}_toe"].double().numpy(), cfg.fps,
         cfg.contact_speed, cfg.contact_height, cfg.floor_window, cfg.min_contact,
-        cfg.min_swing, cfg.pivot_speed) for s in _SIDES], axis=1)
+        cfg.min_swing, cfg.pivot_speed) for s in SIDES], axis=1)
     contacts = plant.close_flight(contacts, max(1, round(cfg.max_flight * cfg.fps)))
 
-    rot, globals_ = _transfer(body, ref, q, cfg)
+    rot, globals_ = transfer_angles(body, ref, q, cfg.straight_deg)
     g_root = globals_["root"]
     j = ref.joints
-    hip_rest = [j[_index(body, n)] for n in ANNY_JOINTS["hip"]]
+    hip_rest = [j[joint_index(body, n)] for n in ANNY_JOINTS["hip"]]
     mid = 0.5 * (q["left_hip"] + q["right_hip"])
-    translation = mid - _apply(g_root, 0.5 * (hip_rest[0] + hip_rest[1]))
+    translation = mid - apply(g_root, 0.5 * (hip_rest[0] + hip_rest[1]))
     ankles, feet = _feet(q, contacts, ref, cfg)
-    hips = [translation + _apply(g_root, h) for h in hip_rest]
+    hips = [translation + apply(g_root, h) for h in hip_rest]
     shift = _root_height(q, ankles, hips, contacts, ref, cfg)
     up = torch.tensor([0.0, 0.0, 1.0])
     translation = translation + shift[:, None] * up
     hips = [h + shift[:, None] * up for h in hips]
     rest = body.rest(shape, vertex_ids=ref.sole_ids)
     swing = [_swing_weights(contacts[:, k], cfg) for k in range(2)]
-    dist = [(q[f"{s}_ankle"] - q[f"{s}_hip"]).norm(dim=-1) for s in _SIDES]
+    dist = [(q[f"{s}_ankle"] - q[f"{s}_hip"]).norm(dim=-1) for s in SIDES]
     unload = torch.from_numpy(plant.unloading(contacts, cfg.unload)).float()
     fix = [unload[:, 0].clone(), unload[:, 1].clone()]
     for step in range(cfg.passes + 1):
@@ -507,17 +339,17 @@ def retarget_points(body: BodyModel, result: RetargetResult
         for ``goalgrasp.metrics.naturalness``; (T, n, 3) the sole vertices of both feet.
     """
     shape = result.shape.reshape(1, -1).to(body.dtype)
-    ref = _reference(body, shape)
+    ref = anny_reference(body, shape)
     with torch.no_grad():
         out = body(result.rotations.to(body.dtype), result.translation.to(body.dtype),
                    shape, vertex_ids=ref.sole_ids)
     joints, soles = out.joints.float(), out.vertices.float()
     toes = [soles[:, ids].mean(dim=1) for ids in ref.toe_ids]
     n = joints.shape[1]
-    roles = {"pelvis": _index(body, "root"), "neck_base": _index(body, "neck01"),
-             "head": _index(body, "head"), "left_toe": n, "right_toe": n + 1}
-    for k, s in enumerate(_SIDES):
+    roles = {"pelvis": joint_index(body, "root"), "neck_base": joint_index(body, "neck01"),
+             "head": joint_index(body, "head"), "left_toe": n, "right_toe": n + 1}
+    for k, s in enumerate(SIDES):
         for role in ("hip", "knee", "ankle", "wrist"):
-            roles[f"{s}_{role}"] = _index(body, ANNY_JOINTS[role][k])
-        roles[f"{s}_eye"] = _index(body, ANNY_JOINTS["eyes"][k])
+            roles[f"{s}_{role}"] = joint_index(body, ANNY_JOINTS[role][k])
+        roles[f"{s}_eye"] = joint_index(body, ANNY_JOINTS["eyes"][k])
     return torch.cat([joints, torch.stack(toes, dim=1)], dim=1), roles, soles
