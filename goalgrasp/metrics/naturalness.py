@@ -40,7 +40,8 @@ Definitions (thresholds are the module constants, each a keyword argument where 
 - **foot sliding** (the paper's metric on a point set): at 30 fps (other rates are first
   resampled linearly), per frame take the lowest point (min z) of a set (the foot joints of a
   skeleton, or body vertices); the transition t -> t+1 slides when that same point moves more
-  than :data:`SLIDE_THRESHOLD` (3D). Percent of transitions.
+  than :data:`SLIDE_THRESHOLD` (3D). Percent of transitions. **Stance sliding** is the same
+  for one foot's points over the transitions where that foot is in stance at both frames.
 
 Figures that cannot be measured (no walking frames, fewer than two strikes, no eyes) are NaN.
 """
@@ -75,6 +76,7 @@ __all__ = [
     "alternation",
     "arm_swing",
     "foot_sliding",
+    "stance_sliding",
     "naturalness_figures",
 ]
 
@@ -327,6 +329,35 @@ def foot_sliding(points: ArrayLike, fps: float, threshold: float = SLIDE_THRESHO
         raise ValueError(f"foot sliding needs at least 2 frames at 30 fps, got {len(p)}.")
     t = np.arange(len(p) - 1)
     lowest = p[:-1, :, 2].argmin(axis=1)
+    moved = np.linalg.norm(p[t + 1, lowest] - p[t, lowest], axis=-1)
+    return float(100.0 * (moved > threshold).mean())
+
+
+def stance_sliding(points: ArrayLike, in_stance: ArrayLike, fps: float,
+                   threshold: float = SLIDE_THRESHOLD) -> float:
+    """Sliding of one planted foot, percent: over the transitions t -> t+1 (at 30 fps) where the
+    foot is in stance at both frames, the share in which its lowest point at t moves more than
+    ``threshold``. NaN without such a transition.
+
+    Args:
+        points: (T, P, 3) the foot's points (its sole vertices, or ankle and toe), meters.
+        in_stance: (T,) bool stance (contact) flags of the foot.
+        fps: frame rate of both (resampled to 30 fps when different: nearest frame for the flags).
+        threshold: meters (1 cm).
+    """
+    _check_fps(fps)
+    p = _positions(points, "points")
+    flags = np.asarray(in_stance.detach().cpu().numpy() if isinstance(in_stance, torch.Tensor)
+                       else in_stance, dtype=bool)
+    if flags.shape != (len(p),):
+        raise ValueError(f"in_stance must have shape ({len(p)},), got {flags.shape}.")
+    p = _resample(p, fps)
+    src = np.rint(np.arange(len(p)) * fps / 30.0).astype(np.int64).clip(0, len(flags) - 1)
+    flags = flags[src]
+    t = np.flatnonzero(flags[:-1] & flags[1:])
+    if len(t) == 0:
+        return float("nan")
+    lowest = p[t, :, 2].argmin(axis=1)
     moved = np.linalg.norm(p[t + 1, lowest] - p[t, lowest], axis=-1)
     return float(100.0 * (moved > threshold).mean())
 

@@ -24,7 +24,9 @@ foot's world rotation (its chained rotation ``F`` of the body model) and the ank
 - **Between contacts** (:func:`fill_offsets`): the difference between the planted values and
   the clip's own (ankle position, yaw, pitch) is carried over the swing by a smoothstep from one
   contact's last frame to the next one's first, so the swing keeps the clip's path and lands
-  exactly where the next contact is planted.
+  exactly where the next contact is planted; the horizontal offset passes through 0 mid-swing
+  (a clip's feet that skate at push-off and heel strike leave offsets that would otherwise
+  shift the whole swing).
 - **Leg IK** (:func:`two_bone_ik`): hip, knee, ankle with fixed thigh and shin lengths, the knee
   in the plane of the hip, the ankle target and a pole (where the knee points).
 """
@@ -115,17 +117,24 @@ def clip_contacts(ankle: np.ndarray, toe: np.ndarray, fps: float, speed: float =
 
 
 def close_flight(contacts: np.ndarray, max_gap: int) -> np.ndarray:
-    """(T, 2) contacts where every gap of at most ``max_gap`` frames with neither foot down
-    (between two contacts, not at the ends) is given to the foot that lands after it, if that is
-    not the foot that left before it, from the gap's first frame minus one (one frame of double
-    support). A walk has no flight phase:
-    such gaps come from a clip whose landing foot still slides."""
-    out = np.asarray(contacts, dtype=bool).copy()
-    for a, b in contact_runs(~out.any(axis=1)):
-        if a == 0 or b == len(out) - 1 or b - a + 1 > max_gap:
-            continue
-        for k in np.flatnonzero(out[b + 1] & ~out[a - 1]):
-            out[a - 1:b + 1, k] = True
+    """(T, 2) contacts with one frame of double support at every hand-over from one foot to the
+    other: a contact of one foot that starts while the other foot has just left (at the frame
+    before, or after at most ``max_gap`` frames with neither foot down) is started at the
+    other foot's last contact frame. A walk has no flight phase: such gaps come from a clip
+    whose landing foot still slides, and without the shared frame the body's lowest point would
+    ride on the lifting foot for a frame."""
+    c = np.asarray(contacts, dtype=bool)
+    out = c.copy()
+    for k in range(c.shape[1]):
+        other = 1 - k
+        for a, _ in contact_runs(c[:, k]):
+            if a == 0 or c[a, other]:
+                continue
+            t = a - 1
+            while t >= 0 and not c[t].any() and a - 1 - t < max_gap:
+                t -= 1
+            if t >= 0 and c[t, other] and not c[t, k]:
+                out[t:a, k] = True
     return out
 
 
@@ -166,13 +175,18 @@ def foot_rotation(yaw: torch.Tensor, pitch: torch.Tensor, rest_forward: torch.Te
     return align(forward, up, rest_forward.expand_as(forward), up)
 
 
-def fill_offsets(values: torch.Tensor, known: np.ndarray) -> torch.Tensor:
-    """Fill the frames not ``known`` by a smoothstep from the last known value before each gap
-    to the first after it (constant before the first and after the last known frame).
+def fill_offsets(values: torch.Tensor, known: np.ndarray, through_zero: bool = False
+                 ) -> torch.Tensor:
+    """Fill the frames not ``known`` between known ones by a smoothstep from the last known
+    value before each gap to the first after it; constant before the first and after the last
+    known frame.
 
     Args:
         values: (T, ...) values, read only where ``known``.
         known: (T,) bool.
+        through_zero: fill a gap by a smoothstep from the value before it to 0 over its first
+            half and from 0 to the value after it over its second half instead (an offset that
+            vanishes mid-gap).
     Returns:
         (T, ...) filled copy; ``values`` itself where nothing is known.
     """
@@ -187,9 +201,19 @@ def fill_offsets(values: torch.Tensor, known: np.ndarray) -> torch.Tensor:
         if a == 0 or b == t_count - 1:
             continue
         u = torch.arange(1, b - a + 2, dtype=values.dtype) / (b - a + 2)
-        w = (u * u * (3.0 - 2.0 * u)).reshape(-1, *([1] * (values.dim() - 1)))  # smoothstep
-        out[a:b + 1] = values[a - 1] * (1.0 - w) + values[b + 1] * w
+        if through_zero:
+            w_before, w_after = 1.0 - _smoothstep(2.0 * u), _smoothstep(2.0 * u - 1.0)
+        else:
+            w_before, w_after = 1.0 - _smoothstep(u), _smoothstep(u)
+        shape = (-1, *([1] * (values.dim() - 1)))
+        out[a:b + 1] = values[a - 1] * w_before.reshape(shape) + values[b + 1] * w_after.reshape(
+            shape)
     return out
+
+
+def _smoothstep(u: torch.Tensor) -> torch.Tensor:
+    u = u.clamp(0.0, 1.0)
+    return u * u * (3.0 - 2.0 * u)
 
 
 def stance_ankles(yaw: torch.Tensor, pitch: torch.Tensor, clip_ankle: torch.Tensor,

@@ -174,7 +174,9 @@ def _feet(q: dict[str, torch.Tensor], contacts: np.ndarray, ref: AnnyReference,
         planted, yaw_p, pitch_p = plant.stance_ankles(
             yaw, pitch, ankle, speed, runs, ref.sole[k], ref.heel[k], ref.toe[k],
             ref.forward[k], math.radians(cfg.flat_deadband_deg))
-        target = ankle + plant.fill_offsets(planted - ankle, known)
+        offset = planted - ankle
+        target = ankle + torch.cat([plant.fill_offsets(offset[:, :2], known, through_zero=True),
+                                    plant.fill_offsets(offset[:, 2:], known)], dim=1)
         yaw = yaw + plant.fill_offsets(yaw_p - yaw, known)
         pitch = pitch + plant.fill_offsets(pitch_p - pitch, known)
         rot = plant.foot_rotation(yaw, pitch, ref.forward[k])
