@@ -199,9 +199,9 @@ def knee_angles(positions: ArrayLike, roles: Mapping[str, int]) -> np.ndarray:
     out = []
     for side in _SIDES:
         knee = _point(p, roles, f"{side}_knee")
-        a = _unit(_point(p, roles, f"{side}_hip") - knee)
-        b = _unit(_point(p, roles, f"{side}_ankle") - knee)
-        out.append(np.arccos(np.clip((a * b).sum(-1), -1.0, 1.0)))
+        a = _point(p, roles, f"{side}_hip") - knee
+        b = _point(p, roles, f"{side}_ankle") - knee
+        out.append(np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), (a * b).sum(-1)))
     return np.degrees(np.stack(out, axis=-1))
 
 

@@ -156,12 +156,18 @@ def unloading(contacts: np.ndarray, height: float) -> np.ndarray:
 
 
 # --- foot orientation ----------------------------------------------------------------------------
-def foot_angles(ankle: torch.Tensor, toe: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def foot_angles(ankle: torch.Tensor, toe: torch.Tensor, facing: torch.Tensor
+                ) -> tuple[torch.Tensor, torch.Tensor]:
     """Yaw (about +z from +x) and pitch (up from horizontal) of ankle -> toe, radians, each (T,);
-    the yaw is unwrapped over time."""
+    the yaw is unwrapped over time. Where the foot points steeply down or up (more than 60 deg)
+    its horizontal direction blends into ``facing`` (T, 3), the body's horizontal forward
+    (fully at 90 deg), so the yaw never flips on a vertical foot."""
     d = toe - ankle
-    yaw = np.unwrap(torch.atan2(d[:, 1], d[:, 0]).double().numpy())
-    pitch = torch.atan2(d[:, 2], d[:, :2].norm(dim=-1))
+    flat = d[:, :2].norm(dim=-1)
+    w = (1.0 - flat / (0.5 * d.norm(dim=-1)).clamp_min(1e-9)).clamp(0.0, 1.0)[:, None]
+    h = (1.0 - w) * d[:, :2] / flat.clamp_min(1e-9)[:, None] + w * facing[:, :2]
+    yaw = np.unwrap(torch.atan2(h[:, 1], h[:, 0]).double().numpy())
+    pitch = torch.atan2(d[:, 2], flat)
     return torch.from_numpy(yaw).to(ankle.dtype), pitch
 
 

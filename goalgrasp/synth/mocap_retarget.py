@@ -100,8 +100,9 @@ class RetargetConfig:
     """Seconds (Gaussian sigma) over which the root's height shift is smoothed."""
     reach: float = 0.995
     """Largest hip-to-ankle distance of a stance leg, as a share of its length."""
-    passes: int = 2
-    """Corrections of the ankle targets from the skinned soles."""
+    passes: int = 3
+    """Corrections from the skinned soles (the last one lifts swing feet, the others turn
+    them)."""
     swing_blend: float = 0.1
     """Seconds from a contact over which a swing leg turns from following the planted ankle path
     to keeping the clip's own hip-to-ankle distance (its knee angle)."""
@@ -156,13 +157,16 @@ def _smooth(x: np.ndarray, sigma: float) -> np.ndarray:
 
 
 def _feet(q: dict[str, torch.Tensor], contacts: np.ndarray, ref: AnnyReference,
-          cfg: RetargetConfig) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
-    """Ankle targets (T, 3) and foot world rotations (T, 3, 3) per side (step 3: planted
-    contacts, swings carried from the clip)."""
-    ankles, rotations = [], []
+          cfg: RetargetConfig) -> tuple[list[torch.Tensor], list[torch.Tensor], list[torch.Tensor]]:
+    """Ankle targets (T, 3), foot yaws and pitches (T,) per side (step 4: planted contacts,
+    swings carried from the clip)."""
+    ankles, yaws, pitches = [], [], []
+    lateral = q["left_hip"] - q["right_hip"]
+    zero = torch.zeros_like(lateral[:, 0])
+    facing = plant.unit(torch.stack([lateral[:, 1], -lateral[:, 0], zero], dim=-1))
     for k, s in enumerate(SIDES):
         ankle, toe = q[f"{s}_ankle"], q[f"{s}_toe"]
-        yaw, pitch = plant.foot_angles(ankle, toe)
+        yaw, pitch = plant.foot_angles(ankle, toe, facing)
         a_np, t_np = ankle.double().numpy(), toe.double().numpy()
         speed = np.maximum(*(np.linalg.norm(np.gradient(p[:, :2], axis=0), axis=-1) * cfg.fps
                              for p in (a_np, t_np)))
@@ -177,12 +181,10 @@ def _feet(q: dict[str, torch.Tensor], contacts: np.ndarray, ref: AnnyReference,
         offset = planted - ankle
         target = ankle + torch.cat([plant.fill_offsets(offset[:, :2], known, through_zero=True),
                                     plant.fill_offsets(offset[:, 2:], known)], dim=1)
-        yaw = yaw + plant.fill_offsets(yaw_p - yaw, known)
-        pitch = pitch + plant.fill_offsets(pitch_p - pitch, known)
-        rot = plant.foot_rotation(yaw, pitch, ref.forward[k])
         ankles.append(target)
-        rotations.append(rot)
-    return ankles, rotations
+        yaws.append(yaw + plant.fill_offsets(yaw_p - yaw, known))
+        pitches.append(pitch + plant.fill_offsets(pitch_p - pitch, known))
+    return ankles, yaws, pitches
 
 
 def _root_height(q: dict[str, torch.Tensor], ankles: list[torch.Tensor], hips: list[torch.Tensor],
@@ -252,6 +254,70 @@ def _legs(rot: torch.Tensor, body: BodyModel, ref: AnnyReference, globals_: dict
         rot[:, an] = g_shin.transpose(-1, -2) @ feet[k]
 
 
+def _toe_turn(rel: torch.Tensor, front: torch.Tensor, yaw: torch.Tensor, height: torch.Tensor
+              ) -> torch.Tensor:
+    """(T,) pitch change (radians, + raises the toes, at most 0.5 in size) about the ankle that
+    brings a sole point at ``rel`` (T, 3) from the ankle up to ``height`` (T,) below the ankle;
+    ``front`` (T,) bool says whether the point lies ahead of the ankle on the foot (a toe
+    point, raised by lifting the toes) or behind it (a heel point); 0 where no turn can."""
+    forward = torch.stack([torch.cos(yaw), torch.sin(yaw)], dim=-1)
+    lever = (rel[:, :2] * forward).sum(-1)
+    radius = torch.sqrt(lever ** 2 + rel[:, 2] ** 2).clamp_min(1e-6)
+    angle = torch.atan2(rel[:, 2], lever)  # in the foot's sagittal plane, from forward
+    limit = torch.asin((height / radius).clamp(0.0, 1.0))
+    toes_up = (-limit - angle).clamp_min(0.0)
+    heel = torch.where(angle > 0, angle - 2.0 * math.pi, angle)  # heel points: angle near -pi
+    toes_down = (limit - math.pi - heel).clamp_max(0.0)
+    turn = torch.where(front, toes_up, toes_down).clamp(-0.5, 0.5)
+    return torch.where((height > 0) & (height < radius), turn, 0.0)
+
+
+def _settle(rot: torch.Tensor, body: BodyModel, shape: torch.Tensor, ref: AnnyReference,
+            globals_: dict[str, torch.Tensor], q: dict[str, torch.Tensor], contacts: np.ndarray,
+            hips: list[torch.Tensor], ankles: list[torch.Tensor], yaws: list[torch.Tensor],
+            pitches: list[torch.Tensor], translation: torch.Tensor, cfg: RetargetConfig) -> None:
+    """Leg IK onto the ankle targets, then corrections from the skinned soles, in place on
+    ``rot`` (step 6): planted soles to their ground height; a swing foot whose sole goes below
+    :attr:`RetargetConfig.clearance` is first turned about its ankle (less plantar flexion:
+    Anny's rigid toes reach further than a clip's toe point, the ball of the foot) and in the
+    last pass lifted."""
+    rest = body.rest(shape, vertex_ids=ref.sole_ids)
+    up = torch.tensor([0.0, 0.0, 1.0])
+    swing = [_swing_weights(contacts[:, k], cfg) for k in range(2)]
+    dist = [(q[f"{s}_ankle"] - q[f"{s}_hip"]).norm(dim=-1) for s in SIDES]
+    unload = torch.from_numpy(plant.unloading(contacts, cfg.unload)).float()
+    fix = [unload[:, 0].clone(), unload[:, 1].clone()]
+    tilt = [torch.zeros_like(unload[:, 0]), torch.zeros_like(unload[:, 0])]
+    ankle_ids = [joint_index(body, n) for n in ANNY_JOINTS["ankle"]]
+    for step in range(cfg.passes + 1):
+        targets, feet = [], []
+        for k in range(2):
+            along = ankles[k] - hips[k]
+            reach = along.norm(dim=-1)
+            keep = reach + swing[k] * (dist[k] - reach)
+            targets.append(hips[k] + plant.unit(along) * keep[:, None] + fix[k][:, None] * up)
+            feet.append(plant.foot_rotation(yaws[k], pitches[k] + tilt[k], ref.forward[k]))
+        _legs(rot, body, ref, globals_, hips, targets, feet)
+        if step == cfg.passes:
+            break
+        with torch.no_grad():
+            out = body.pose(rest, rot.to(body.dtype), translation.to(body.dtype))
+        for k in range(2):
+            part = (out.vertices[:, : ref.n_left] if k == 0 else out.vertices[:, ref.n_left:]
+                    ).float()
+            low, lowest = part[..., 2].min(dim=1)
+            known = torch.from_numpy(contacts[:, k])
+            need = torch.where(known, torch.zeros_like(low), (cfg.clearance - low).clamp_min(0.0))
+            ankle = out.joints[:, ankle_ids[k]].float()
+            front = (ref.sole[k][lowest] * ref.forward[k]).sum(-1) > 0
+            turn = _toe_turn(part[torch.arange(len(low)), lowest] - ankle, front, yaws[k],
+                             ankle[:, 2] - cfg.clearance)
+            turn = torch.where((need > 0) & (step < cfg.passes - 1), turn, 0.0)
+            tilt[k] = tilt[k] + turn
+            fix[k] = fix[k] + torch.where(known, unload[:, k] - low,
+                                          torch.where(turn != 0, 0.0, need))
+
+
 def retarget_clip(clip: MocapClip, body: BodyModel, shape: torch.Tensor | None = None,
                   roles: Mapping[str, str] | None = None,
                   config: RetargetConfig | None = None) -> RetargetResult:
@@ -293,35 +359,14 @@ def retarget_clip(clip: MocapClip, body: BodyModel, shape: torch.Tensor | None =
     hip_rest = [j[joint_index(body, n)] for n in ANNY_JOINTS["hip"]]
     mid = 0.5 * (q["left_hip"] + q["right_hip"])
     translation = mid - apply(g_root, 0.5 * (hip_rest[0] + hip_rest[1]))
-    ankles, feet = _feet(q, contacts, ref, cfg)
+    ankles, yaws, pitches = _feet(q, contacts, ref, cfg)
     hips = [translation + apply(g_root, h) for h in hip_rest]
     shift = _root_height(q, ankles, hips, contacts, ref, cfg)
     up = torch.tensor([0.0, 0.0, 1.0])
     translation = translation + shift[:, None] * up
     hips = [h + shift[:, None] * up for h in hips]
-    rest = body.rest(shape, vertex_ids=ref.sole_ids)
-    swing = [_swing_weights(contacts[:, k], cfg) for k in range(2)]
-    dist = [(q[f"{s}_ankle"] - q[f"{s}_hip"]).norm(dim=-1) for s in SIDES]
-    unload = torch.from_numpy(plant.unloading(contacts, cfg.unload)).float()
-    fix = [unload[:, 0].clone(), unload[:, 1].clone()]
-    for step in range(cfg.passes + 1):
-        targets = []
-        for k in range(2):
-            along = ankles[k] - hips[k]
-            reach = along.norm(dim=-1)
-            keep = reach + swing[k] * (dist[k] - reach)
-            targets.append(hips[k] + plant.unit(along) * keep[:, None] + fix[k][:, None] * up)
-        _legs(rot, body, ref, globals_, hips, targets, feet)
-        if step == cfg.passes:
-            break
-        with torch.no_grad():
-            soles = body.pose(rest, rot.to(body.dtype), translation.to(body.dtype)).vertices
-        for k in range(2):
-            part = soles[:, : ref.n_left] if k == 0 else soles[:, ref.n_left:]
-            low = part[..., 2].min(dim=1).values.float()
-            known = torch.from_numpy(contacts[:, k])
-            fix[k] = fix[k] + torch.where(known, unload[:, k] - low,
-                                          (cfg.clearance - low).clamp_min(0.0))
+    _settle(rot, body, shape, ref, globals_, q, contacts, hips, ankles, yaws, pitches,
+            translation, cfg)
     return RetargetResult(rotations=rot.float().contiguous(),
                           translation=translation.float().contiguous(),
                           shape=shape[0].float().clone(), contacts=contacts, fps=float(cfg.fps),
