@@ -1,4 +1,4 @@
-"""Naturalness figures (goalgrasp.metrics.naturalness) on tiny synthetic bodies with known answers."""
+"""Naturalness figures (goalgrasp.metrics.naturalness) on tiny synthetic bodies, known answers."""
 
 from __future__ import annotations
 
