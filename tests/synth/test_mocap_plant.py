@@ -159,4 +159,4 @@ def test_lead_in_found_and_dropped():
     assert ready.fps == 30.0 and ready.num_frames == len(range(0, 56, 4))
     assert ready.joint("lFoot_end")[:, 2].min() == pytest.approx(0.0)  # lowest foot point
     with pytest.raises(ValueError, match="at least 2 more are needed"):
-        prepare_clip(_clip(4, lead=3), 30.0)
+        prepare_clip(_clip(5, lead=3), 30.0)
