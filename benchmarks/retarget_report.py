@@ -11,7 +11,8 @@ prints one row: source -> retargeted stance width, peak knee flexion, walking sp
 the source on its foot joints, Anny on her sole vertices), the stance feet's own sliding, the
 lowest body vertex, and the seconds the retarget took. The source's lengths and speeds are
 multiplied by the retarget's leg ratio ``s`` (Anny's hip-to-ankle length over the clip's), so
-equal figures mean the gait was kept; ``s`` is printed. Medians per shape follow.
+equal figures mean the gait was kept; ``s`` is printed. Medians per shape follow, leaving out
+clips in which no foot is ever still ("no stance found": 07_12's file holds no walk).
 
 ``--render DIR`` writes ``DIR/<clip>_<shape>.png``: six frames of ``--render-clip`` seen from
 the side and from behind (the CPU renderer of ``goalgrasp.export.render``).
@@ -138,11 +139,13 @@ def main() -> None:
             rows[name].append(row)
             cells = [f"{fmt.format(row['src_' + key])} -> {fmt.format(row[key])}"
                      for key, _, fmt in COLUMNS]
-            print(f"| {name} | {clip_id} | {row['scale']:.3f} | " + " | ".join(cells)
+            note = " (no stance found)" if row["contact_share"] == 0 else ""
+            print(f"| {name} | {clip_id}{note} | {row['scale']:.3f} | " + " | ".join(cells)
                   + f" | {row['stance_sliding_pct']:.1f} | {100 * row['lowest_m']:.2f} | "
                   f"{row['seconds']:.2f} |", flush=True)
     print()
     for name, part in rows.items():
+        part = [r for r in part if r["contact_share"] > 0]  # a clip with no stance is no walk
         med = {k: float(np.nanmedian([r[k] for r in part])) for k in part[0]}
         cells = [f"{fmt.format(med['src_' + key])} -> {fmt.format(med[key])}"
                  for key, _, fmt in COLUMNS]
