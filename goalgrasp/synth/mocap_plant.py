@@ -6,12 +6,13 @@ foot's world rotation (its chained rotation ``F`` of the body model) and the ank
 
 - **Stance** (:func:`clip_contacts`): a foot of the (scaled) clip is in contact when the slower
   of its ankle and toe moves horizontally slower than ``speed`` (the faster slower than
-  ``pivot_speed``) and the lower of them is within
-  ``height`` of its local floor (the running minimum of its height over ``floor_window``
-  seconds); gaps shorter than ``min_swing`` are filled, then runs shorter than ``min_contact``
-  dropped; a short moment with neither foot down goes to the landing foot
-  (:func:`close_flight`). Taking the slower point keeps the heel strike (the ankle is nearly
-  still while the toe comes down) and the push-off (the toe is still while the heel rises).
+  ``pivot_speed``) and the lower of them is within ``height`` of its local floor (the running
+  minimum of its height over ``floor_window`` seconds); gaps shorter than ``min_swing`` are
+  filled, then runs shorter than ``min_contact`` dropped. Taking the slower point keeps the
+  heel strike (the ankle is nearly still while the toe comes down) and the push-off (the toe is
+  still while the heel rises). Each hand-over from one foot to the other gets one frame of
+  double support (:func:`close_flight`), in which the leaving foot stands a millimetre up
+  (:func:`unloading`).
 - **Foot orientation** (:func:`foot_rotation`): from the clip's ankle -> toe yaw and pitch; the
   pitch is measured from the clip's own flat stance (its median over the still stance frames),
   so a skeleton whose toe point sits lower or higher than the ankle does not tilt the foot.

@@ -68,6 +68,7 @@ from goalgrasp.synth.mocap_transfer import (
 
 __all__ = ["RetargetConfig", "RetargetResult", "retarget_clip", "retarget_points"]
 
+
 @dataclass(frozen=True)
 class RetargetConfig:
     """Settings of :func:`retarget_clip` (module docstring)."""
@@ -130,7 +131,7 @@ class RetargetResult:
         rotations: (T, J, 3, 3) float32 local joint rotations of the body model.
         translation: (T, 3) float32 root joint world positions, meters, z up, ground z = 0.
         shape: (S,) float32 body shape.
-        contacts: (T, 2) bool foot contacts (left, right) as detected on the clip.
+        contacts: (T, 2) bool planted frames of the left and right foot (the clip's contacts).
         fps: frames per second (30).
         source: the clip's source.
         scale: the clip's lengths were multiplied by this (Anny leg / clip leg).
@@ -190,7 +191,7 @@ def _feet(q: dict[str, torch.Tensor], contacts: np.ndarray, ref: AnnyReference,
 def _root_height(q: dict[str, torch.Tensor], ankles: list[torch.Tensor], hips: list[torch.Tensor],
                  contacts: np.ndarray, ref: AnnyReference, cfg: RetargetConfig) -> torch.Tensor:
     """(T,) height shift of the root so that each stance leg keeps the clip's hip-to-ankle
-    distance, smoothed, lowered where a stance leg could not reach (step 3)."""
+    distance, smoothed, lowered where a stance leg could not reach (step 5)."""
     t_count = contacts.shape[0]
     need = np.zeros((t_count, 2))
     cap = np.full((t_count, 2), np.inf)
@@ -237,7 +238,7 @@ def _swing_weights(contact: np.ndarray, cfg: RetargetConfig) -> torch.Tensor:
 def _legs(rot: torch.Tensor, body: BodyModel, ref: AnnyReference, globals_: dict[str, torch.Tensor],
           hips: list[torch.Tensor], ankles: list[torch.Tensor],
           feet: list[torch.Tensor]) -> None:
-    """Two-bone IK of both legs onto the ankle targets, in place on ``rot`` (step 3)."""
+    """Two-bone IK of both legs onto the ankle targets, in place on ``rot`` (step 6)."""
     j = ref.joints
     x_axis = j.new_tensor([1.0, 0.0, 0.0])
     g_root = globals_["root"]
@@ -300,8 +301,7 @@ def _settle(rot: torch.Tensor, body: BodyModel, shape: torch.Tensor, ref: AnnyRe
         _legs(rot, body, ref, globals_, hips, targets, feet)
         if step == cfg.passes:
             break
-        with torch.no_grad():
-            out = body.pose(rest, rot.to(body.dtype), translation.to(body.dtype))
+        out = body.pose(rest, rot.to(body.dtype), translation.to(body.dtype))
         for k in range(2):
             part = (out.vertices[:, : ref.n_left] if k == 0 else out.vertices[:, ref.n_left:]
                     ).float()
@@ -318,6 +318,7 @@ def _settle(rot: torch.Tensor, body: BodyModel, shape: torch.Tensor, ref: AnnyRe
                                           torch.where(turn != 0, 0.0, need))
 
 
+@torch.no_grad()
 def retarget_clip(clip: MocapClip, body: BodyModel, shape: torch.Tensor | None = None,
                   roles: Mapping[str, str] | None = None,
                   config: RetargetConfig | None = None) -> RetargetResult:
@@ -373,6 +374,7 @@ def retarget_clip(clip: MocapClip, body: BodyModel, shape: torch.Tensor | None =
                           source=clip.source, scale=float(scale), lead_in=int(lead))
 
 
+@torch.no_grad()
 def retarget_points(body: BodyModel, result: RetargetResult
                     ) -> tuple[torch.Tensor, dict[str, int], torch.Tensor]:
     """Joint positions, naturalness roles and sole vertices of a retargeted motion.
@@ -387,9 +389,8 @@ def retarget_points(body: BodyModel, result: RetargetResult
     """
     shape = result.shape.reshape(1, -1).to(body.dtype)
     ref = anny_reference(body, shape)
-    with torch.no_grad():
-        out = body(result.rotations.to(body.dtype), result.translation.to(body.dtype),
-                   shape, vertex_ids=ref.sole_ids)
+    out = body(result.rotations.to(body.dtype), result.translation.to(body.dtype), shape,
+               vertex_ids=ref.sole_ids)
     joints, soles = out.joints.float(), out.vertices.float()
     toes = [soles[:, ids].mean(dim=1) for ids in ref.toe_ids]
     n = joints.shape[1]
