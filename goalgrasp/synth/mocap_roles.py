@@ -105,20 +105,19 @@ def skeleton_roles(joint_names: tuple[str, ...] | list[str],
         ValueError: a required role is not found (the message lists the names), or an override
             names an unknown role or joint.
     """
-    lower = {n.lower(): i for i, n in reversed(list(enumerate(joint_names)))}
-    found: dict[str, int] = {}
-    for role, aliases in SKELETON_ALIASES.items():
-        for alias in aliases:
-            if alias in lower:
-                found[role] = lower[alias]
-                break
-    for role, name in (roles or {}).items():
-        if role not in SKELETON_ROLES:
-            raise ValueError(f"unknown role {role!r}; roles are {SKELETON_ROLES}.")
-        if name not in joint_names:
-            raise ValueError(f"role {role!r} names joint {name!r}, which is not in the clip; "
-                             f"joints are {list(joint_names)}.")
-        found[role] = list(joint_names).index(name)
+    names = list(joint_names)
+    lower = [n.lower() for n in names]
+    found = {role: lower.index(hit) for role, aliases in SKELETON_ALIASES.items()
+             if (hit := next((a for a in aliases if a in lower), None)) is not None}
+    unknown = sorted(set(roles or {}) - set(SKELETON_ROLES))
+    if unknown:
+        raise ValueError(f"unknown role {unknown[0]!r}; roles are {SKELETON_ROLES}.")
+    absent = {role: name for role, name in (roles or {}).items() if name not in names}
+    if absent:
+        role, name = next(iter(absent.items()))
+        raise ValueError(f"role {role!r} names joint {name!r}, which is not in the clip; joints "
+                         f"are {names}.")
+    found.update({role: names.index(name) for role, name in (roles or {}).items()})
     missing = [r for r in SKELETON_ROLES if r not in found and r not in OPTIONAL_ROLES]
     if missing:
         raise ValueError(f"no joint found for roles {missing} among {list(joint_names)}; pass "
