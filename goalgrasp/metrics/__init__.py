@@ -18,7 +18,9 @@ Modules: :mod:`~goalgrasp.metrics.ground` (foot sliding, ground contact, vertex 
 :mod:`~goalgrasp.metrics.head` (head orientation), :mod:`~goalgrasp.metrics.errors` (V2V,
 rotation, translation, diversity), :mod:`~goalgrasp.metrics.gait` (footfalls, steps, gait
 figures), :mod:`~goalgrasp.metrics.reach` (reach and aperture timing) and
-:mod:`~goalgrasp.metrics.body_figures` (those figures of a body-model motion).
+:mod:`~goalgrasp.metrics.body_figures` (those figures of a body-model motion) and
+:mod:`~goalgrasp.metrics.naturalness` (stance width, knee flexion, trunk lean, head roll, foot
+strikes and alternation, arm swing: posture and gait against real mocap).
 """
 
 from goalgrasp.metrics.body_figures import (
@@ -65,6 +67,18 @@ from goalgrasp.metrics.ground import (
     resample_to_30fps,
 )
 from goalgrasp.metrics.head import head_orientation_error
+from goalgrasp.metrics.naturalness import (
+    FootStrike,
+    alternation,
+    arm_swing,
+    foot_strikes,
+    head_roll,
+    knee_angles,
+    naturalness_figures,
+    stance_sliding,
+    stance_width,
+    trunk_lean,
+)
 from goalgrasp.metrics.reach import (
     HUMAN_REACH_REFERENCE,
     REACH_MAX_DURATION,
@@ -88,16 +102,11 @@ __all__ = [
     "REACH_ONSET",
     "SMOOTH_SECONDS",
     "SPEED_WINDOW",
-    "WALKING_REACH_ONSET",
     "WALK_SPEED",
-    "Footfall",
-    "GroundContact",
-    "HandPenetration",
-    "Reach",
-    "SequenceLike",
-    "Step",
-    "SurfaceLike",
+    "WALKING_REACH_ONSET",
+    "alternation",
     "aperture_timing",
+    "arm_swing",
     "body_gait",
     "contact_mask",
     "diversity",
@@ -106,20 +115,35 @@ __all__ = [
     "foot_points",
     "foot_sliding",
     "foot_sliding_flags",
+    "foot_strikes",
+    "Footfall",
     "footfalls",
+    "FootStrike",
     "gait_figures",
     "grasp_holds",
     "ground_contact",
+    "GroundContact",
     "hand_penetration",
+    "HandPenetration",
     "head_orientation_error",
+    "head_roll",
     "horizontal_speed",
+    "knee_angles",
     "max_vertex_speed",
+    "naturalness_figures",
+    "Reach",
     "reach_timing",
     "resample_to_30fps",
     "rotation_error",
     "sequence_gait",
+    "SequenceLike",
+    "stance_sliding",
+    "stance_width",
+    "Step",
     "steps",
+    "SurfaceLike",
     "translation_error",
+    "trunk_lean",
     "v2v_error",
     "walking_frames",
 ]

@@ -37,11 +37,10 @@ Definitions (thresholds are the module constants, each a keyword argument where 
 - **walking speed**: mean pelvis speed (as above) over the walking frames.
 - **arm swing**: per wrist, the range of ``(wrist - pelvis) . f`` over the walking frames (5th to
   95th percentile, robust to a turn or a stop); the mean of both wrists.
-- **foot sliding** (the paper's metric on a point set): at 30 fps (other rates are first
-  resampled linearly), per frame take the lowest point (min z) of a set (the foot joints of a
-  skeleton, or body vertices); the transition t -> t+1 slides when that same point moves more
-  than :data:`SLIDE_THRESHOLD` (3D). Percent of transitions. **Stance sliding** is the same
-  for one foot's points over the transitions where that foot is in stance at both frames.
+- **foot sliding**: the paper's metric (:func:`goalgrasp.metrics.ground.foot_sliding`) on the
+  foot points (ankle and toe joints of a skeleton, or sole vertices). **Stance sliding** is
+  the same for one foot's points over the transitions where that foot is in stance at both
+  frames (moved more than :data:`SLIDE_THRESHOLD`).
 
 Figures that cannot be measured (no walking frames, fewer than two strikes, no eyes) are NaN.
 """
@@ -53,6 +52,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
+
+from goalgrasp.metrics import gait
+from goalgrasp.metrics.gait import WALK_SPEED
+from goalgrasp.metrics.ground import foot_sliding, resample_to_30fps
 
 __all__ = [
     "ROLES",
@@ -75,7 +78,6 @@ __all__ = [
     "foot_strikes",
     "alternation",
     "arm_swing",
-    "foot_sliding",
     "stance_sliding",
     "naturalness_figures",
 ]
@@ -88,8 +90,6 @@ REQUIRED_ROLES = ("pelvis", "left_hip", "right_hip", "left_knee", "right_knee", 
                   "right_ankle", "left_toe", "right_toe", "neck_base", "left_wrist",
                   "right_wrist")
 """Roles :func:`naturalness_figures` needs (the eyes and head are optional)."""
-WALK_SPEED = 0.2
-"""Pelvis horizontal speed (m/s) above which a frame is walking."""
 SPEED_WINDOW = 0.5
 """Seconds of the centred window over which the pelvis speed is measured (averages the sway
 within a step)."""
@@ -169,20 +169,17 @@ def facing_axis(positions: ArrayLike, roles: Mapping[str, int]) -> np.ndarray:
 
 def pelvis_speed(positions: ArrayLike, roles: Mapping[str, int], fps: float,
                  window: float = SPEED_WINDOW) -> np.ndarray:
-    """(T,) pelvis horizontal speed, m/s: displacement over a centred ``window`` (seconds)."""
-    _check_fps(fps)
-    pelvis = _point(_positions(positions), roles, "pelvis")
-    t_count = len(pelvis)
-    half = max(1, int(round(window * fps)) // 2)
-    idx = np.arange(t_count)
-    lo, hi = np.maximum(idx - half, 0), np.minimum(idx + half, t_count - 1)
-    return np.linalg.norm(pelvis[hi, :2] - pelvis[lo, :2], axis=-1) * fps / (hi - lo)
+    """(T,) pelvis horizontal speed, m/s: displacement over a centred ``window`` (seconds;
+    :func:`goalgrasp.metrics.gait.walking_frames`)."""
+    return gait.walking_frames(_point(_positions(positions), roles, "pelvis"), fps,
+                               window=window)[1]
 
 
 def walking_frames(positions: ArrayLike, roles: Mapping[str, int], fps: float,
                    threshold: float = WALK_SPEED, window: float = SPEED_WINDOW) -> np.ndarray:
     """(T,) bool: frames whose pelvis speed (:func:`pelvis_speed`) exceeds ``threshold`` m/s."""
-    return pelvis_speed(positions, roles, fps, window) > threshold
+    return gait.walking_frames(_point(_positions(positions), roles, "pelvis"), fps, threshold,
+                               window)[0]
 
 
 # --- posture -----------------------------------------------------------------------------------
@@ -301,38 +298,6 @@ def arm_swing(positions: ArrayLike, roles: Mapping[str, int],
     return np.asarray(out)
 
 
-def _resample(points: np.ndarray, fps: float, target: float = 30.0) -> np.ndarray:
-    if abs(fps - target) < 1e-9:
-        return points
-    ratio = fps / target
-    if abs(ratio - round(ratio)) < 1e-6 and round(ratio) >= 1:
-        return points[:: int(round(ratio))]
-    duration = (len(points) - 1) / fps
-    src = np.arange(int(np.floor(duration * target + 1e-9)) + 1) * ratio
-    lo = np.minimum(np.floor(src).astype(np.int64), len(points) - 1)
-    hi = np.minimum(lo + 1, len(points) - 1)
-    w = (src - lo)[:, None, None]
-    return points[lo] * (1.0 - w) + points[hi] * w
-
-
-def foot_sliding(points: ArrayLike, fps: float, threshold: float = SLIDE_THRESHOLD) -> float:
-    """Foot sliding of a point set (module docstring), percent of transitions at 30 fps.
-
-    Args:
-        points: (T, P, 3) per-frame points (foot joints, or body vertices), meters, z up.
-        fps: frame rate of ``points`` (resampled to 30 fps when different).
-        threshold: meters (1 cm).
-    """
-    _check_fps(fps)
-    p = _resample(_positions(points, "points"), fps)
-    if len(p) < 2:
-        raise ValueError(f"foot sliding needs at least 2 frames at 30 fps, got {len(p)}.")
-    t = np.arange(len(p) - 1)
-    lowest = p[:-1, :, 2].argmin(axis=1)
-    moved = np.linalg.norm(p[t + 1, lowest] - p[t, lowest], axis=-1)
-    return float(100.0 * (moved > threshold).mean())
-
-
 def stance_sliding(points: ArrayLike, in_stance: ArrayLike, fps: float,
                    threshold: float = SLIDE_THRESHOLD) -> float:
     """Sliding of one planted foot, percent: over the transitions t -> t+1 (at 30 fps) where the
@@ -351,7 +316,7 @@ def stance_sliding(points: ArrayLike, in_stance: ArrayLike, fps: float,
                        else in_stance, dtype=bool)
     if flags.shape != (len(p),):
         raise ValueError(f"in_stance must have shape ({len(p)},), got {flags.shape}.")
-    p = _resample(p, fps)
+    p = resample_to_30fps(p, fps)
     src = np.rint(np.arange(len(p)) * fps / 30.0).astype(np.int64).clip(0, len(flags) - 1)
     flags = flags[src]
     t = np.flatnonzero(flags[:-1] & flags[1:])

@@ -9,6 +9,7 @@ import pytest
 import torch
 
 import goalgrasp.metrics.naturalness as nat
+from goalgrasp.metrics import foot_sliding
 
 FPS = 30.0
 NAMES = ("pelvis", "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle",
@@ -149,12 +150,12 @@ def test_foot_sliding_on_points_and_resampling():
     pts = np.zeros((t_count, 2, 3))
     pts[:, 1, 2] = 0.5                                   # a point that is never the lowest
     pts[:, 0, 0] = 0.02 * (np.arange(t_count) // 2 * 2)  # lowest point moves 4 cm every 2nd frame
-    assert nat.foot_sliding(pts, FPS) == pytest.approx(50.0)
-    assert nat.foot_sliding(pts, FPS, threshold=0.05) == 0.0
+    assert foot_sliding(pts, FPS) == pytest.approx(50.0)
+    assert foot_sliding(pts, FPS, threshold=0.05) == 0.0
     # the same motion at 60 fps (every second frame repeated) measures the same after resampling
     fine = np.repeat(pts, 2, axis=0)[:-1]
-    assert nat.foot_sliding(fine, 2 * FPS) == pytest.approx(50.0)
-    assert nat.foot_sliding(torch.from_numpy(pts), FPS) == pytest.approx(50.0)
+    assert foot_sliding(fine, 2 * FPS) == pytest.approx(50.0)
+    assert foot_sliding(torch.from_numpy(pts), FPS) == pytest.approx(50.0)
 
 
 def test_stance_sliding_counts_only_stance_transitions():
