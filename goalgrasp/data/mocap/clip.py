@@ -51,28 +51,42 @@ LEG_SHARE_OF_STATURE = 0.530 - 0.039
 Y_UP_TO_Z_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 """(3, 3) rotation taking y-up coordinates to z-up ones: (x, y, z) -> (x, -z, y)."""
 
-ROLE_NAMES = (
-    "pelvis", "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle",
-    "left_toe", "right_toe", "left_toe_end", "right_toe_end", "head", "left_wrist",
-    "right_wrist",
-)
 ROLE_ALIASES: dict[str, tuple[str, ...]] = {
     "pelvis": ("root", "hips", "pelvis", "hip"),
-    "left_hip": ("lfemur", "lefthip", "leftupleg", "l_hip"),
-    "right_hip": ("rfemur", "righthip", "rightupleg", "r_hip"),
-    "left_knee": ("ltibia", "leftknee", "leftleg", "l_knee"),
-    "right_knee": ("rtibia", "rightknee", "rightleg", "r_knee"),
+    "left_hip": ("lthigh", "lfemur", "lefthip", "leftupleg", "l_hip"),
+    "right_hip": ("rthigh", "rfemur", "righthip", "rightupleg", "r_hip"),
+    "left_knee": ("lshin", "ltibia", "leftknee", "leftleg", "l_knee"),
+    "right_knee": ("rshin", "rtibia", "rightknee", "rightleg", "r_knee"),
     "left_ankle": ("lfoot", "leftankle", "leftfoot", "lankle", "l_ankle"),
     "right_ankle": ("rfoot", "rightankle", "rightfoot", "rankle", "r_ankle"),
-    "left_toe": ("ltoes", "lefttoe", "lefttoebase", "ltoe", "l_toe"),
-    "right_toe": ("rtoes", "righttoe", "righttoebase", "rtoe", "r_toe"),
+    "left_toe": ("ltoes", "lefttoe", "lefttoebase", "ltoe", "l_toe", "lfoot_end"),
+    "right_toe": ("rtoes", "righttoe", "righttoebase", "rtoe", "r_toe", "rfoot_end"),
     "left_toe_end": ("ltoes_end", "lefttoe_end", "lefttoebase_end", "ltoe_end"),
     "right_toe_end": ("rtoes_end", "righttoe_end", "righttoebase_end", "rtoe_end"),
+    "neck_base": ("lowerneck", "neck"),
     "head": ("head",),
-    "left_wrist": ("lwrist", "leftwrist", "lefthand", "l_wrist"),
-    "right_wrist": ("rwrist", "rightwrist", "righthand", "r_wrist"),
+    "left_eye": ("lefteye", "leye"),
+    "right_eye": ("righteye", "reye"),
+    "left_shoulder": ("lshldr", "lhumerus", "leftshoulder", "leftarm"),
+    "right_shoulder": ("rshldr", "rhumerus", "rightshoulder", "rightarm"),
+    "left_elbow": ("lforearm", "lradius", "leftelbow", "leftforearm"),
+    "right_elbow": ("rforearm", "rradius", "rightelbow", "rightforearm"),
+    "left_wrist": ("lwrist", "leftwrist", "lhand", "lefthand", "l_wrist"),
+    "right_wrist": ("rwrist", "rightwrist", "rhand", "righthand", "r_wrist"),
 }
-"""Lower-case joint names recognised for each role (the first present wins)."""
+"""Lower-case joint names recognised for each role, the first present wins: the one table for
+the readers (``MocapClip.roles``), retargeting and the naturalness figures
+(:func:`goalgrasp.data.mocap.skeleton.skeleton_roles`). It covers the three CMU skeletons of
+``shared/data/mocap``: ASF/AMC (a point is the *start* of a bone: ``lfemur`` hip, ``ltibia``
+knee, ``lfoot`` ankle, ``ltoes`` ball of the foot, ``lowerneck`` neck base, ``lhumerus``
+shoulder, ``lradius`` elbow, ``lwrist`` wrist, whose ``lhand`` is the hand's start, hence
+``lwrist`` before ``lhand``), the "Daz-friendly" BVH (``lThigh``, ``lShin``, ``lFoot``, the
+toe tip ``lFoot_end`` as the toe, ``neck``, ``leftEye``, ``lShldr``, ``lForeArm``, ``lHand``
+the wrist) and the "3ds Max friendly" BVH (``LeftHip``, ``LeftKnee``, ``LeftAnkle``,
+``LeftToe``, ``lowerneck`` before its ``Neck``, ``LeftShoulder``, ``LeftElbow``, ``LeftWrist``
+before its ``lhand``)."""
+ROLE_NAMES = tuple(ROLE_ALIASES)
+"""Every role a clip's points may play (the keys of :data:`ROLE_ALIASES`)."""
 
 FOOT_ROLES = ("left_ankle", "left_toe", "left_toe_end", "right_ankle", "right_toe",
                "right_toe_end")
