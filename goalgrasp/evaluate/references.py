@@ -5,7 +5,11 @@ A reference folder holds sequence files (``goalgrasp.data.sequence``): the synth
 motions (``CORPUS/motions/motions/validation``), GRAB converted by ``goalgrasp data grab``, or
 any other source written in that format. Each is cut at its grasp frame and measured; static
 grasps (grasp frame 0) give no row. Mocap clips (CMU) are measured by
-:func:`goalgrasp.evaluate.rows.clip_row` under the label :data:`CMU_LABEL`.
+:func:`goalgrasp.evaluate.rows.clip_row`: the ASF/AMC walks of ``shared/data/mocap/cmu``
+(:data:`goalgrasp.data.mocap.CMU_WALKS`) under the label :data:`CMU_LABEL`, the BVH walks of
+``shared/data/mocap/cmu_bvh`` (its ``index.json``) under
+:data:`goalgrasp.data.mocap.CORPUS_GROUP` or, for the held-out subjects
+(:data:`goalgrasp.data.mocap.HELD_OUT_SUBJECTS`), :data:`goalgrasp.data.mocap.HELD_OUT_GROUP`.
 """
 
 from __future__ import annotations
@@ -16,14 +20,20 @@ import os
 from pathlib import Path
 from typing import Any
 
-from goalgrasp.data.mocap import CMU_WALKS
+from goalgrasp.data.mocap import (
+    CMU_WALKS,
+    CORPUS_GROUP,
+    HELD_OUT_GROUP,
+    HELD_OUT_SUBJECTS,
+    cmu_bvh_walks,
+)
 from goalgrasp.data.reference import SequenceBodies, sequence_to_motion
 from goalgrasp.data.sequence import load_sequence
-from goalgrasp.evaluate.report import CMU_LABEL
+from goalgrasp.evaluate.report import CMU_LABEL, is_clip_source
 from goalgrasp.evaluate.rows import clip_row, motion_row
 from goalgrasp.objects.catalogue import find_gso_dir
 
-__all__ = ["CMU_LABEL", "measure_reference", "reference_jobs", "reference_label"]
+__all__ = ["CMU_LABEL", "cmu_jobs", "measure_reference", "reference_jobs", "reference_label"]
 
 logger = logging.getLogger(__name__)
 
@@ -44,14 +54,37 @@ def reference_label(folder: Path, first: Path, given: str | None) -> str:
     return folder.name
 
 
-def reference_jobs(references: tuple[str, ...] | list[str], cmu: str | None = None,
+def cmu_jobs(folder: str | Path) -> list[tuple[str, str, Path]]:
+    """(job id, label, file) of the CMU walks in ``folder``: the ASF/AMC walks
+    (:data:`~goalgrasp.data.mocap.CMU_WALKS`) or, in a folder with an ``index.json``, the BVH
+    walks by subject group.
+
+    Raises:
+        FileNotFoundError: no such folder, or no walk found in it.
+    """
+    root = Path(folder)
+    found = [root / n for n in CMU_WALKS if (root / n).is_file()]
+    if found:
+        return [(f"cmu:{p.stem}", CMU_LABEL, p) for p in found]
+    if (root / "index.json").is_file():
+        walks = cmu_bvh_walks(root)
+        if walks:
+            return [(f"cmu_bvh:{c}", HELD_OUT_GROUP if s in HELD_OUT_SUBJECTS else CORPUS_GROUP,
+                     root / f"{c}.bvh") for c, s in walks]
+    raise FileNotFoundError(f"--cmu {str(folder)!r}: none of the CMU walks "
+                            f"({', '.join(CMU_WALKS)}, or BVH walks listed in an index.json) "
+                            "found there; pass shared/data/mocap/cmu or .../cmu_bvh")
+
+
+def reference_jobs(references: tuple[str, ...] | list[str],
+                   cmu: str | tuple[str, ...] | list[str] | None = None,
                    max_reference: int | None = None) -> list[tuple[str, str, Path]]:
     """(job id, label, file) of every reference sequence and mocap clip.
 
     Args:
         references: folders of sequence files, ``DIR`` or ``LABEL=DIR`` (every ``*.npz``
             below, sorted; the first ``max_reference`` of each).
-        cmu: folder of the CMU clips (``goalgrasp.data.mocap.CMU_WALKS`` found there).
+        cmu: folder(s) of CMU clips (:func:`cmu_jobs`: ASF/AMC or BVH walks).
     Raises:
         FileNotFoundError: a missing folder or no CMU walk; ValueError: no sequence file.
     """
@@ -70,14 +103,8 @@ def reference_jobs(references: tuple[str, ...] | list[str], cmu: str | None = No
         files = files[:max_reference]
         label = reference_label(root, files[0], label or None)
         jobs += [(f"ref:{label}:{p.relative_to(root)}", label, p) for p in files]
-    if cmu:
-        root = Path(cmu)
-        found = [root / n for n in CMU_WALKS if (root / n).is_file()]
-        if not root.is_dir() or not found:
-            raise FileNotFoundError(f"--cmu {cmu!r}: none of the CMU walks "
-                                    f"({', '.join(CMU_WALKS)}) found there; pass "
-                                    "shared/data/mocap/cmu")
-        jobs += [(f"cmu:{p.stem}", CMU_LABEL, p) for p in found]
+    for folder in ([cmu] if isinstance(cmu, str | Path) else list(cmu or [])):
+        jobs += cmu_jobs(folder)
     return jobs
 
 
@@ -108,7 +135,7 @@ def measure_reference(label: str, path: Path, bodies: SequenceBodies,
     Raises:
         ValueError / FileNotFoundError: an unreadable file, a missing object or model file.
     """
-    if label == CMU_LABEL:
+    if is_clip_source(label):
         row = clip_row(path)
         row.update(source=label, file=path.name, clip=path.stem)
         return [row]

@@ -4,7 +4,8 @@
   motions per start-distance band, table height and heading kind, and of each reference source
   (sequences per band of their own start distance; mocap clips over all);
 - :func:`results_markdown`: the results tables (one per band, then all distances, the gait
-  table measured by the same code on every source);
+  table and the naturalness tables (per band, with the CMU rows and the targets) measured by
+  the same code on every source);
 - :func:`write_plots`: success rate and foot sliding against the start distance, hand
   penetration and head-error histograms (SVG, drawn with matplotlib);
 - :func:`grasp_thumbnail` / :func:`write_grasp_grid`: one small render of each final grasp
@@ -23,12 +24,14 @@ from typing import Any
 import numpy as np
 
 from goalgrasp._atomic import atomic_path
+from goalgrasp.evaluate.naturalness_table import naturalness_table, targets_note
 from goalgrasp.evaluate.summary import band_of, group_rows, summarise, values
 from goalgrasp.evaluate.svg import Series, chart_svg, histogram_svg
 
 __all__ = [
     "CMU_LABEL",
     "GENERATED",
+    "is_clip_source",
     "PAPER",
     "build_summaries",
     "grasp_thumbnail",
@@ -42,8 +45,16 @@ __all__ = [
 #: Figures the GOAL paper reports (Taheri et al., CVPR 2022), for context in the report.
 PAPER = {"goal_foot_sliding_pct": 13.7, "grab_foot_sliding_pct": 6.7}
 GENERATED = "generated"
-#: The source label of mocap clip rows (no mesh: foot sliding on the foot joints).
+#: The source label of the ASF/AMC mocap clip rows (no mesh: foot sliding on the foot joints).
 CMU_LABEL = "CMU mocap"
+
+
+def is_clip_source(label: str) -> bool:
+    """True for the mocap clip sources: :data:`CMU_LABEL` and the BVH subject groups
+    (``goalgrasp.data.mocap.CORPUS_GROUP``, ``HELD_OUT_GROUP``)."""
+    from goalgrasp.data.mocap import CORPUS_GROUP, HELD_OUT_GROUP
+
+    return label in (CMU_LABEL, CORPUS_GROUP, HELD_OUT_GROUP)
 
 
 # --- files --------------------------------------------------------------------------------------
@@ -150,7 +161,7 @@ def _gait_line(label: str, s: dict[str, Any]) -> str:
              _num(s["cadence_median_steps_min"], "{:.0f}", " /min"),
              _num(s["steps_median"], "{:.0f}"),
              _num(s["foot_sliding_joints_median_pct"], "{:.1f}", " %"),
-             _num(s["foot_sliding_median_pct"] if label != CMU_LABEL else None, "{:.1f}",
+             _num(s["foot_sliding_median_pct"] if not is_clip_source(label) else None, "{:.1f}",
                   " %")]
     return "| " + " | ".join(cells) + " |"
 
@@ -174,11 +185,12 @@ def results_markdown(results: dict[str, Any]) -> str:
             lines.append(f"- skipped objects (unreadable): {len(results['skipped_objects'])}")
     for label, ref in refs.items():
         lines.append(f"- reference `{label}`: {ref['all']['motions']} "
-                     f"{'clips' if label == CMU_LABEL else 'sequences'}")
+                     f"{'clips' if is_clip_source(label) else 'sequences'}")
     lines += [f"- paper (GOAL, CVPR 2022): foot sliding {PAPER['goal_foot_sliding_pct']} % for "
               f"GOAL, {PAPER['grab_foot_sliding_pct']} % for GRAB's ground truth; the rows "
               "here use the same definition (DESIGN §9) on every source.", ""]
-    sequence_refs = {k: v for k, v in refs.items() if k != CMU_LABEL}
+    sequence_refs = {k: v for k, v in refs.items() if not is_clip_source(k)}
+    clip_refs = [(k, v["all"]) for k, v in refs.items() if is_clip_source(k)]
     for band in cfg["bands"]:
         label = f"{band[0]:g}-{band[1]:g} m"
         rows = []
@@ -186,6 +198,8 @@ def results_markdown(results: dict[str, Any]) -> str:
             rows.append(("GOAL (generated)", gen["by_band"][label]))
         rows += [(k, v["by_band"][label]) for k, v in sequence_refs.items()]
         lines += [f"## Start distance {label}", ""] + _table(rows) + [""]
+        lines += [f"### Naturalness, start distance {label}", ""]
+        lines += naturalness_table(rows + clip_refs) + [""]
     rows = ([("GOAL (generated)", gen["all"])] if gen is not None else [])
     rows += [(k, v["all"]) for k, v in refs.items()]
     lines += ["## All start distances", ""] + _table(rows) + [""]
@@ -195,6 +209,8 @@ def results_markdown(results: dict[str, Any]) -> str:
                         + [(f"heading {k}", v) for k, v in gen["by_heading"].items()]) + [""]
     lines += ["## Gait (the same code on every source)", "", _GAIT_HEADER, "|" + " --- |" * 8]
     lines += [_gait_line(label, s) for label, s in rows if s["motions"]]
+    lines += ["", "## Naturalness, all start distances", ""]
+    lines += naturalness_table(rows) + ["", targets_note()]
     lines += ["", "## Notes", "",
               "- grasp holds: thumb and two other right fingers within 5 mm of the object at "
               "the grasp frame; reached by MNet: the roll-out got there before the refinement.",
@@ -206,7 +222,12 @@ def results_markdown(results: dict[str, Any]) -> str:
               "inside the object at the grasp frame; head error: mean angle between the head "
               "direction and the head-to-object direction over the last second.",
               "- max vertex speed: the fastest vertex between two frames (jumps); time / "
-              "motion: generate()'s wall time divided by the samples of its scenario.", ""]
+              "motion: generate()'s wall time divided by the samples of its scenario.",
+              "- naturalness (goalgrasp.metrics.naturalness, the same code on every source): "
+              "'walking' figures are medians over the frames whose pelvis moves faster than "
+              "0.2 m/s; 'at grasp' at the grasp frame (CMU walks have none: '-'); knee flexion "
+              "is 180 deg minus the smallest hip-knee-ankle angle while walking; the CMU rows "
+              "(every clip of their group) stand in each band's table.", ""]
     lines += ["## Figures", "", "![grasp success vs start distance](success_vs_distance.svg)",
               "![foot sliding vs start distance](foot_sliding_vs_distance.svg)",
               "![hand penetration](penetration_hist.svg)", "![head error](head_error_hist.svg)"]
@@ -254,7 +275,7 @@ def write_plots(out: Path, rows: list[dict[str, Any]],
         x, y = _binned(gen, key, "scenario_distance_m", edges, "share")
         series.append(Series(name, x, y))
     for k, v in refs.items():
-        if k != CMU_LABEL:
+        if not is_clip_source(k):
             x, y = _binned(v, "holds", "start_distance_m", edges, "share")
             series.append(Series(f"{k}: holds", x, y))
     (out / "success_vs_distance.svg").write_text(chart_svg(
@@ -284,7 +305,8 @@ def write_plots(out: Path, rows: list[dict[str, Any]],
             ("head_error_last_s_deg", "head_error_hist.svg", "Head orientation error",
              "mean angle over the last second (deg)")):
         groups = {"generated": values(gen, key)} if gen else {}
-        groups.update({k: values(v, key) for k, v in refs.items() if k != CMU_LABEL})
+        groups.update({k: values(v, key) for k, v in refs.items()
+                       if not is_clip_source(k)})
         every = np.concatenate([v for v in groups.values()] + [np.zeros(1)])
         # From 0 (both metrics are >= 0) to the 98th percentile: outliers go to the last bin.
         top = float(np.percentile(every, 98))

@@ -14,6 +14,14 @@ sliding on those foot points). A CMU clip (:func:`clip_row`) has no mesh and no 
 ``ground_min_cm`` is of those joints (joint centres, a few cm above the skin), and the hand and
 head metrics are absent.
 
+Every row also carries the naturalness figures (:data:`NATURALNESS_KEYS`,
+``goalgrasp.metrics.naturalness``): a body-model motion's from
+:func:`goalgrasp.metrics.body_naturalness.body_naturalness` (its joints by ``body.roles``, toe
+points on the soles; the ``*_grasp_*`` figures at its grasp frame), a clip's from
+:func:`goalgrasp.data.mocap.clip_naturalness` (the clip made ready; no grasp frame, so its
+``*_grasp_*`` figures are None). ``alternating_pairs`` counts consecutive foot strikes made by
+alternating feet.
+
 Conventions (DESIGN §2): world frame, +z up, meters; rows carry their units in their names.
 """
 
@@ -27,15 +35,34 @@ import numpy as np
 
 from goalgrasp import metrics
 from goalgrasp.body import BodyModel, create_body
-from goalgrasp.data.mocap import clip_gait_figures, load_mocap
+from goalgrasp.data.mocap import clip_gait_figures, clip_naturalness, load_cmu_clip
 from goalgrasp.evaluate.motion_eval import motion_metrics
 from goalgrasp.metrics import foot_sliding, gait_figures, ground_contact, max_vertex_speed
+from goalgrasp.metrics.body_naturalness import body_naturalness
 from goalgrasp.motion import Motion
 
-__all__ = ["GAIT_KEYS", "clean", "clip_row", "foot_points", "motion_row"]
+__all__ = ["GAIT_KEYS", "NATURALNESS_KEYS", "clean", "clip_row", "foot_points", "motion_row",
+           "naturalness_row"]
 
 #: Gait figures added to every body-model row (units in the names).
 GAIT_KEYS = ("walk_speed_m_s", "step_length_m", "cadence_steps_min")
+#: Row key -> key of the naturalness figures (``goalgrasp.metrics.naturalness``; "walk": median
+#: over the walking frames, "grasp": at the grasp frame).
+NATURALNESS_KEYS = {
+    "stance_width_walk_m": "stance_width_m",
+    "stance_width_grasp_m": "stance_width_at_frame_m",
+    "peak_knee_flexion_deg": "peak_knee_flexion_deg",
+    "trunk_lateral_lean_walk_deg": "trunk_lateral_lean_deg",
+    "trunk_lateral_lean_grasp_deg": "trunk_lateral_lean_at_frame_deg",
+    "trunk_forward_lean_grasp_deg": "trunk_forward_lean_at_frame_deg",
+    "head_roll_walk_deg": "head_roll_deg",
+    "head_roll_grasp_deg": "head_roll_at_frame_deg",
+    "arm_swing_m": "arm_swing_m",
+    "foot_strikes": "n_strikes",
+    "alternation": "alternation",
+    "double_support_share": "double_support_share",
+    "walking_speed_m_s": "walk_speed_m_s",
+}
 
 
 def _finite(x: float) -> float | None:
@@ -81,13 +108,29 @@ def motion_row(motion: Motion, body: BodyModel | None = None) -> dict[str, Any]:
     row.update({k: gait[k] for k in GAIT_KEYS})
     row["foot_sliding_joints_pct"] = foot_sliding(np.stack([left, right], 1), motion.fps)
     row["frames"] = motion.num_frames
+    frame = min(max(int(motion.grasp_frame), 0), motion.num_frames - 1)
+    row.update(naturalness_row(body_naturalness(body, motion.joints, motion.vertices,
+                                                motion.fps, frame)))
     return clean(row)
 
 
+def naturalness_row(figures: dict[str, float]) -> dict[str, float]:
+    """The :data:`NATURALNESS_KEYS` of naturalness figures (missing ones NaN), plus
+    ``alternating_pairs`` (alternation x (strikes - 1), 0 with fewer than two strikes)."""
+    nan = float("nan")
+    out = {key: float(figures.get(source, nan)) for key, source in NATURALNESS_KEYS.items()}
+    strikes, alt = out["foot_strikes"], out["alternation"]
+    out["alternating_pairs"] = (float(round(alt * (strikes - 1))) if math.isfinite(alt)
+                                and strikes >= 2 else 0.0)
+    return out
+
+
 def clip_row(path: str | Path, fps: float = 30.0) -> dict[str, Any]:
-    """The gait, sliding and ground metrics of one mocap clip (``goalgrasp.data.mocap``),
-    resampled to ``fps``: the same functions as ``goalgrasp.data.mocap.cmu_reference``."""
-    clip = load_mocap(path)
+    """The gait, sliding, ground and naturalness metrics of one mocap clip
+    (``goalgrasp.data.mocap.load_cmu_clip``: ASF/AMC, or BVH with the Daz files at their own
+    unit), resampled to ``fps``: the same functions as ``goalgrasp.data.mocap.cmu_reference``
+    and ``cmu_naturalness_reference``."""
+    clip = load_cmu_clip(path)
     row: dict[str, Any] = dict(clip_gait_figures(clip, fps))
     c = clip.resample(fps)
     feet = c.foot_points()
@@ -98,4 +141,5 @@ def clip_row(path: str | Path, fps: float = 30.0) -> dict[str, Any]:
     row["frames"] = c.num_frames
     pelvis = c.joint("pelvis")
     row["walk_distance_m"] = float(np.linalg.norm(pelvis[-1, :2] - pelvis[0, :2]))
+    row.update(naturalness_row(clip_naturalness(clip, fps)))
     return clean(row)

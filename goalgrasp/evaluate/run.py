@@ -3,7 +3,8 @@ data with the same code, and write the results table (docs/evaluate.md).
 
     goalgrasp evaluate --objects builtin --out eval/ --samples 2
     goalgrasp evaluate --objects ../shared/data/objects/gso --max-objects 20 --out eval/ \\
-        --reference corpus/motions/motions/validation --cmu ../shared/data/mocap/cmu
+        --reference corpus/motions/motions/validation --cmu ../shared/data/mocap/cmu \\
+        --cmu ../shared/data/mocap/cmu_bvh
     goalgrasp evaluate --reference corpus/motions/motions/validation --out eval_ref/
 
 Work is split into jobs: one per scenario (all its samples in one batched ``generate``), one
@@ -33,9 +34,9 @@ from tqdm import tqdm
 
 from goalgrasp.evaluate.references import measure_reference, reference_jobs
 from goalgrasp.evaluate.report import (
-    CMU_LABEL,
     GENERATED,
     build_summaries,
+    is_clip_source,
     results_markdown,
     write_grasp_grid,
     write_json,
@@ -89,8 +90,9 @@ class EvaluateConfig:
     """Reference sequence folders, ``DIR`` or ``LABEL=DIR`` (the label names the table row)."""
     max_reference: int | None = None
     """Measure the first this-many sequences of each reference folder (None: all)."""
-    cmu: str | None = None
-    """Folder of the CMU clips (``shared/data/mocap/cmu``) for the mocap reference row."""
+    cmu: str | tuple[str, ...] | None = None
+    """Folder(s) of CMU clips for the mocap reference rows: ``shared/data/mocap/cmu`` (the
+    ASF/AMC walks) and/or ``shared/data/mocap/cmu_bvh`` (the BVH walks, by subject group)."""
     gnet: str | None = None
     """GNet checkpoint (None: the shipped weights)."""
     mnet: str | None = None
@@ -365,7 +367,9 @@ def add_evaluate_parser(subparsers: Any) -> argparse.ArgumentParser:
                    "motions/validation or GRAB converted with `goalgrasp data grab`")
     p.add_argument("--max-reference", type=int, default=None,
                    help="first N sequences of each reference folder")
-    p.add_argument("--cmu", default=None, help="folder of the CMU clips (mocap reference row)")
+    p.add_argument("--cmu", action="append", default=None, metavar="DIR",
+                   help="folder of CMU clips, repeatable: shared/data/mocap/cmu (ASF/AMC walks) "
+                   "or shared/data/mocap/cmu_bvh (BVH walks, corpus and held-out subjects)")
     p.add_argument("--gnet", default=None, help="a GNet checkpoint (default: shipped)")
     p.add_argument("--mnet", default=None, help="an MNet checkpoint (default: shipped)")
     p.add_argument("--no-refine", action="store_true", help="skip the GNet/MNet refinements")
@@ -398,7 +402,9 @@ def run_evaluate(args: argparse.Namespace) -> int:
         max_objects=args.max_objects, distances=tuple(args.distances),
         heights=tuple(args.heights), split=args.split, object_units=args.object_units,
         references=tuple(args.reference),
-        max_reference=args.max_reference, cmu=args.cmu, gnet=args.gnet, mnet=args.mnet,
+        max_reference=args.max_reference,
+        cmu=tuple(args.cmu) if isinstance(args.cmu, list) else args.cmu, gnet=args.gnet,
+        mnet=args.mnet,
         refine=not args.no_refine, gso_dir=args.gso_dir, smplx_model=args.smplx_model,
         grid_max=args.grid_max, save_motions=args.save_motions, restart=args.restart,
         progress=not args.quiet)
@@ -409,7 +415,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
         holds = gen["all"]["holds_pct"]
         parts.append(f"{gen['all']['motions']} generated motions"
                      + (f" ({holds:.0f} % hold)" if holds is not None else ""))
-    parts += [f"{s['all']['motions']} {label} {'clips' if label == CMU_LABEL else 'sequences'}"
+    parts += [f"{s['all']['motions']} {label} {'clips' if is_clip_source(label) else 'sequences'}"
               for label, s in res["summaries"]["references"].items()]
     sys.stdout.write(f"evaluated {', '.join(parts) or 'nothing'}; table in "
                      f"{Path(args.out) / 'results.md'}\n")

@@ -2,7 +2,9 @@
 
 Every statistic skips rows without the metric and non-finite (None) values, so a CMU clip,
 which has no hand or head metric, adds to the gait columns only; a statistic over no value is
-None (shown as "-"). Percentages are 0-100.
+None (shown as "-"). Percentages are 0-100. ``alternating_pct`` is the share of the motions
+starting at least :data:`ALTERNATING_FROM_M` away that take two steps on alternating feet
+(``alternating_pairs`` >= 1).
 """
 
 from __future__ import annotations
@@ -36,9 +38,27 @@ _STATS: tuple[tuple[str, str, str], ...] = (
     ("cadence_median_steps_min", "cadence_steps_min", "median"),
     ("duration_median_s", "duration_s", "median"),
     ("seconds_per_motion_mean", "seconds_per_motion", "mean"),
+    # naturalness (goalgrasp.evaluate.rows.NATURALNESS_KEYS)
+    ("stance_width_walk_median_m", "stance_width_walk_m", "median"),
+    ("stance_width_grasp_median_m", "stance_width_grasp_m", "median"),
+    ("stance_width_grasp_p95_m", "stance_width_grasp_m", "p95"),
+    ("peak_knee_flexion_median_deg", "peak_knee_flexion_deg", "median"),
+    ("trunk_lateral_lean_walk_median_deg", "trunk_lateral_lean_walk_deg", "median"),
+    ("trunk_lateral_lean_grasp_median_deg", "trunk_lateral_lean_grasp_deg", "median"),
+    ("trunk_lateral_lean_grasp_p95_deg", "trunk_lateral_lean_grasp_deg", "p95"),
+    ("trunk_forward_lean_grasp_median_deg", "trunk_forward_lean_grasp_deg", "median"),
+    ("head_roll_walk_median_deg", "head_roll_walk_deg", "median"),
+    ("head_roll_grasp_median_deg", "head_roll_grasp_deg", "median"),
+    ("head_roll_grasp_p95_deg", "head_roll_grasp_deg", "p95"),
+    ("arm_swing_median_m", "arm_swing_m", "median"),
+    ("alternation_median", "alternation", "median"),
+    ("double_support_median", "double_support_share", "median"),
+    ("walking_speed_median_m_s", "walking_speed_m_s", "median"),
 )
+#: Starts at least this far (m) should take two alternating steps (``alternating_pct``).
+ALTERNATING_FROM_M = 1.0
 #: The keys :func:`summarise` returns besides ``motions``.
-SUMMARY_KEYS = tuple(k for k, _, _ in _STATS)
+SUMMARY_KEYS = (*(k for k, _, _ in _STATS), "alternating_pct")
 
 _FUNCS: dict[str, Callable[[np.ndarray], float]] = {
     "median": lambda a: float(np.median(a)),
@@ -46,6 +66,7 @@ _FUNCS: dict[str, Callable[[np.ndarray], float]] = {
     "min": lambda a: float(np.min(a)),
     "max": lambda a: float(np.max(a)),
     "p90": lambda a: float(np.percentile(a, 90)),
+    "p95": lambda a: float(np.percentile(a, 95)),
     "share": lambda a: 100.0 * float(np.mean(a)),
 }
 
@@ -76,7 +97,17 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
     for key, source, stat in _STATS:
         a = values(rows, source)
         out[key] = _FUNCS[stat](a) if len(a) else None
+    far = [r for r in rows if r.get("alternating_pairs") is not None
+           and (_distance(r) or 0.0) >= ALTERNATING_FROM_M]
+    out["alternating_pct"] = (100.0 * float(np.mean([r["alternating_pairs"] >= 1 for r in far]))
+                              if far else None)
     return out
+
+
+def _distance(row: dict[str, Any]) -> float | None:
+    """A row's start distance: its scenario's (generated) or its own (sequences)."""
+    d = row.get("scenario_distance_m", row.get("start_distance_m"))
+    return None if d is None else float(d)
 
 
 def group_rows(rows: Iterable[dict[str, Any]], key: str) -> dict[str, list[dict[str, Any]]]:

@@ -41,6 +41,7 @@ __all__ = [
     "clip_naturalness",
     "cmu_bvh_walks",
     "cmu_naturalness_reference",
+    "NATURALNESS_TARGETS",
 ]
 
 HELD_OUT_SUBJECTS = (5, 6)
@@ -143,3 +144,19 @@ def cmu_naturalness_reference(bvh_dir: str | Path | None = None,
     groups = {label: {"clips": float(len(ids)), **_medians([clips[i] for i in ids])}
               for label, ids in members.items()}
     return {"clips": clips, "groups": groups}
+
+
+NATURALNESS_TARGETS = (
+    ("stance_width_walk_m", "stance width, walking (median)", "0.06-0.20 m"),
+    ("stance_width_grasp_m", "stance width at the grasp (p95)", "<= 0.35 m"),
+    ("peak_knee_flexion_deg", "peak knee flexion in swing (median)",
+     "CMU walks' median +-10 deg"),
+    ("trunk_lateral_lean_grasp_deg", "trunk lateral lean at the grasp (median, p95)",
+     "<= 6 deg, <= 15 deg"),
+    ("head_roll_grasp_deg", "head roll at the grasp (median, p95)", "<= 8 deg, <= 15 deg"),
+    ("walking_speed_m_s", "walking speed, 2-3 m starts (median)", "0.8-1.4 m/s"),
+    ("alternating_pairs", "starts of 1 m or more with 2 alternating steps", "every one"),
+)
+"""(row key, figure, target) of the corpus naturalness targets (issue 14), shown beside the
+figures by the corpus report and ``goalgrasp evaluate``; row keys as in
+``goalgrasp.evaluate.rows.NATURALNESS_KEYS``."""
