@@ -38,7 +38,7 @@ from goalgrasp.body import BodyModel, create_body
 from goalgrasp.data.mocap import clip_gait_figures, clip_naturalness, load_cmu_clip
 from goalgrasp.evaluate.motion_eval import motion_metrics
 from goalgrasp.metrics import foot_sliding, gait_figures, ground_contact, max_vertex_speed
-from goalgrasp.metrics.body_naturalness import body_naturalness
+from goalgrasp.metrics.body_naturalness import ROW_KEYS, body_naturalness, naturalness_row
 from goalgrasp.motion import Motion
 
 __all__ = ["GAIT_KEYS", "NATURALNESS_KEYS", "clean", "clip_row", "foot_points", "motion_row",
@@ -46,23 +46,8 @@ __all__ = ["GAIT_KEYS", "NATURALNESS_KEYS", "clean", "clip_row", "foot_points", 
 
 #: Gait figures added to every body-model row (units in the names).
 GAIT_KEYS = ("walk_speed_m_s", "step_length_m", "cadence_steps_min")
-#: Row key -> key of the naturalness figures (``goalgrasp.metrics.naturalness``; "walk": median
-#: over the walking frames, "grasp": at the grasp frame).
-NATURALNESS_KEYS = {
-    "stance_width_walk_m": "stance_width_m",
-    "stance_width_grasp_m": "stance_width_at_frame_m",
-    "peak_knee_flexion_deg": "peak_knee_flexion_deg",
-    "trunk_lateral_lean_walk_deg": "trunk_lateral_lean_deg",
-    "trunk_lateral_lean_grasp_deg": "trunk_lateral_lean_at_frame_deg",
-    "trunk_forward_lean_grasp_deg": "trunk_forward_lean_at_frame_deg",
-    "head_roll_walk_deg": "head_roll_deg",
-    "head_roll_grasp_deg": "head_roll_at_frame_deg",
-    "arm_swing_m": "arm_swing_m",
-    "foot_strikes": "n_strikes",
-    "alternation": "alternation",
-    "double_support_share": "double_support_share",
-    "walking_speed_m_s": "walk_speed_m_s",
-}
+#: Row key -> key of the naturalness figures (``goalgrasp.metrics.body_naturalness``).
+NATURALNESS_KEYS = ROW_KEYS
 
 
 def _finite(x: float) -> float | None:
@@ -114,15 +99,6 @@ def motion_row(motion: Motion, body: BodyModel | None = None) -> dict[str, Any]:
     return clean(row)
 
 
-def naturalness_row(figures: dict[str, float]) -> dict[str, float]:
-    """The :data:`NATURALNESS_KEYS` of naturalness figures (missing ones NaN), plus
-    ``alternating_pairs`` (alternation x (strikes - 1), 0 with fewer than two strikes)."""
-    nan = float("nan")
-    out = {key: float(figures.get(source, nan)) for key, source in NATURALNESS_KEYS.items()}
-    strikes, alt = out["foot_strikes"], out["alternation"]
-    out["alternating_pairs"] = (float(round(alt * (strikes - 1))) if math.isfinite(alt)
-                                and strikes >= 2 else 0.0)
-    return out
 
 
 def clip_row(path: str | Path, fps: float = 30.0) -> dict[str, Any]:

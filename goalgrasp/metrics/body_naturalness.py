@@ -23,11 +23,28 @@ from goalgrasp.body import BodyModel
 from goalgrasp.metrics._arrays import ArrayLike, as_numpy
 from goalgrasp.metrics.naturalness import head_roll, naturalness_figures, trunk_lean
 
-__all__ = ["TOE_DEPTH", "toe_vertex_ids", "body_points", "body_naturalness",
-           "sequence_naturalness"]
+__all__ = ["TOE_DEPTH", "ROW_KEYS", "toe_vertex_ids", "body_points", "body_naturalness",
+           "sequence_naturalness", "naturalness_row"]
 
 TOE_DEPTH = 0.03
 """Meters behind the sole's front within which sole vertices make the toe point."""
+ROW_KEYS = {
+    "stance_width_walk_m": "stance_width_m",
+    "stance_width_grasp_m": "stance_width_at_frame_m",
+    "peak_knee_flexion_deg": "peak_knee_flexion_deg",
+    "trunk_lateral_lean_walk_deg": "trunk_lateral_lean_deg",
+    "trunk_lateral_lean_grasp_deg": "trunk_lateral_lean_at_frame_deg",
+    "trunk_forward_lean_grasp_deg": "trunk_forward_lean_at_frame_deg",
+    "head_roll_walk_deg": "head_roll_deg",
+    "head_roll_grasp_deg": "head_roll_at_frame_deg",
+    "arm_swing_m": "arm_swing_m",
+    "foot_strikes": "n_strikes",
+    "alternation": "alternation",
+    "double_support_share": "double_support_share",
+    "walking_speed_m_s": "walk_speed_m_s",
+}
+"""Row key (evaluation rows, the corpus report) -> key of the naturalness figures ("walk":
+median over the walking frames, "grasp": at the grasp frame, :func:`body_naturalness`)."""
 
 
 def toe_vertex_ids(body: BodyModel, shape: ArrayLike | None = None
@@ -127,3 +144,14 @@ def sequence_naturalness(seq, body: BodyModel) -> dict[str, float]:
     frame = min(max(int(seq.grasp_frame), 0), out.joints.shape[0] - 1)
     return body_naturalness(body, out.joints, out.vertices, seq.fps, frame,
                             toe_vertex_ids(body, seq.shape))
+
+
+def naturalness_row(figures: dict[str, float]) -> dict[str, float]:
+    """The :data:`ROW_KEYS` of naturalness figures (missing ones NaN), plus
+    ``alternating_pairs``: consecutive foot strikes by alternating feet, alternation x
+    (strikes - 1), 0 with fewer than two strikes."""
+    out = {key: float(figures.get(source, float("nan"))) for key, source in ROW_KEYS.items()}
+    n, alt = out["foot_strikes"], out["alternation"]
+    out["alternating_pairs"] = float(round(alt * (n - 1))) if np.isfinite(alt) and n >= 2 \
+        else 0.0
+    return out

@@ -192,8 +192,9 @@ def write_motion_report(out: Path, n: int, elapsed: float = 0.0, new: int = 0,
 
 
 def _realism(out: Path, records: list[dict], limit: int = 200) -> dict:
-    """Gait and reach figures of (up to ``limit``) accepted sequences, and of the CMU clips
-    when they are found, measured with the same code (goalgrasp.metrics)."""
+    """Gait, reach and naturalness figures of (up to ``limit``) accepted sequences, and of the
+    CMU clips when they are found (ASF/AMC and BVH walks), measured with the same code
+    (goalgrasp.metrics; the naturalness part: goalgrasp.synth.corpus_naturalness)."""
     from goalgrasp.data.sequence import load_sequence
     from goalgrasp.metrics import sequence_gait
 
@@ -215,6 +216,13 @@ def _realism(out: Path, records: list[dict], limit: int = 200) -> dict:
     cmu_dir = Path(os.environ.get("GOALGRASP_CMU_DIR", default))
     if cmu_dir.is_dir():
         result["cmu"] = cmu_reference(cmu_dir)
+    from goalgrasp.synth.corpus_naturalness import corpus_naturalness
+
+    # The BVH walks: $GOALGRASP_CMU_BVH_DIR, or cmu_bvh beside the ASF/AMC folder.
+    bvh_dir = Path(os.environ.get("GOALGRASP_CMU_BVH_DIR", cmu_dir.parent / "cmu_bvh"))
+    passed = [r for r in records if r["passed"]][:limit]
+    distances = [r.get("metrics", {}).get("distance") for r in passed]
+    result["naturalness"] = corpus_naturalness(files, distances, body, bvh_dir, cmu_dir)
     return result
 
 
@@ -276,6 +284,12 @@ def _markdown(rep: dict) -> str:
     if "realism" in rep:
         lines += ["", "## Realism: corpus vs real mocap (same code)", ""]
         lines += realism_table(rep["realism"])
+        if "naturalness" in rep["realism"]:
+            from goalgrasp.synth.corpus_naturalness import naturalness_lines
+
+            lines += ["", "## Naturalness: corpus vs real mocap (same code), and the targets",
+                      ""]
+            lines += naturalness_lines(rep["realism"]["naturalness"])
     lines += ["", "![sequences](sequences.png)", ""]
     return "\n".join(lines)
 
