@@ -111,6 +111,13 @@ def test_motion_corpus_resumes_and_is_deterministic(anny_body, goal_grasp, tmp_p
     assert report["this_run"]["new"] == 1
     again = json.loads((out / "records" / "seq_000001.json").read_text())
     assert again["metrics"] == record["metrics"]
+    if report["passed"]:  # the report lists the naturalness figures beside CMU and the targets
+        nat = report["realism"]["naturalness"]
+        assert nat["corpus"]["stance_width_grasp_m"]["n"] == report["passed"]
+        assert len(nat["targets"]) == 7 and all("met" in t for t in nat["targets"])
+        md = (out / "report" / "report.md").read_text()
+        assert "## Naturalness" in md and "stance width at the grasp (m)" in md
+        assert "head roll at the grasp (median, p95)" in md and "0.8-1.4 m/s" in md
     assert {p.name: p.read_bytes() for p in (out / "motions").rglob("*.npz")} == files
     for p in (out / "motions").rglob("*.npz"):
         assert load_sequence(p).grasp_frame == load_sequence(p).num_frames - 1
