@@ -144,12 +144,13 @@ def naturalness_lines(nat: dict[str, Any]) -> list[str]:
         c = nat["corpus"].get(key) or {}
         here = (f"{_cell(c['median'])} ({_cell(c['p10'])}-{_cell(c['p90'])})" if c else "-")
         cmu = [_cell(nat["cmu"][g].get(key)) for g in groups]
-        lines.append(f"| {label} ({unit}) | {here} | {_cell(c.get('p95'))} | "
+        lines.append(f"| {label}{f' ({unit})' if unit else ''} | {here} | {_cell(c.get('p95'))} | "
                      + " | ".join(cmu) + (" |" if groups else "|"))
     lines += ["", "CMU walks have no grasp frame: their 'at the grasp' cells give nothing.", "",
               "| target | corpus | target value | met |", "| --- | --- | --- | --- |"]
     for t in nat["targets"]:
         value = "-" if t["value"] is None else " / ".join(_cell(v) for v in t["value"])
+        value += " %" if t["figure"].startswith("starts of") and t["value"] else ""
         met = "-" if t["met"] is None else ("yes" if t["met"] else "no")
         lines.append(f"| {t['figure']} | {value} | {t['target']} | {met} |")
     return lines
