@@ -126,6 +126,26 @@ def _gait_angles(plan: MotionPlan, dtype) -> dict[str, torch.Tensor]:
             "shoulder": as_t(shoulder), "elbow": as_t(elbow)}
 
 
+def _real_gait(body: BodyModel, plan: MotionPlan, angles0: torch.Tensor) -> torch.Tensor:
+    """``angles0`` (T, J, 3) moved onto a real walk's angles ``plan.gait``: each leg (pelvis
+    half to toes) while walking or swinging, the arms (clavicle to elbow) while walking and
+    before the reach takes them (``1 - body_blend``)."""
+    from scipy.ndimage import gaussian_filter1d
+
+    roles = body.roles
+    gait = torch.as_tensor(plan.gait, dtype=angles0.dtype)
+    out = angles0.clone()
+    for f, side in enumerate(("left", "right")):
+        w = np.maximum(plan.walk, (plan.swing[f] >= 0).astype(float))
+        w = torch.as_tensor(gaussian_filter1d(w, 1.5, mode="nearest"), dtype=out.dtype)
+        legs = roles.mask("pelvis_half", "leg", side=side)
+        out[:, legs] += w[:, None, None] * (gait[:, legs] - out[:, legs])
+        arms = roles.mask("clavicle", "shoulder", "elbow", side=side)
+        a = torch.as_tensor(plan.walk * (1 - plan.body_blend), dtype=out.dtype)
+        out[:, arms] += a[:, None, None] * (gait[:, arms] - out[:, arms])
+    return out
+
+
 def _open_hand(body: BodyModel, relaxed: torch.Tensor) -> torch.Tensor:
     """(J, 3) angles of a hand opened to grasp: fingers nearly straight, the thumb spread
     away from the palm (palmar abduction +20 deg)."""
@@ -194,12 +214,15 @@ def solve_motion(
     o = as_t(plan.aperture)[:, None, None]
     closing = (1 - g) * a_start[rf] + g * a_goal[rf]
     angles0[:, rf] = (1 - o) * closing + o * _open_hand(body, a_start)[rf]
-    gait = _gait_angles(plan, dtype)
-    for role in ("hip", "knee", "ankle", "shoulder", "elbow"):
-        for f in (0, 1):
-            j = roles.pair(role)[f]
-            fade = 1 - as_t(plan.body_blend) if role in ("shoulder", "elbow") else 1.0
-            angles0[:, j, 0] = angles0[:, j, 0] + gait[role][f] * fade
+    if plan.gait is not None:
+        angles0 = _real_gait(body, plan, angles0)
+    else:
+        gait = _gait_angles(plan, dtype)
+        for role in ("hip", "knee", "ankle", "shoulder", "elbow"):
+            for f in (0, 1):
+                j = roles.pair(role)[f]
+                fade = 1 - as_t(plan.body_blend) if role in ("shoulder", "elbow") else 1.0
+                angles0[:, j, 0] = angles0[:, j, 0] + gait[role][f] * fade
 
     yaw_start = heading_angle(start[0][0, 0])
     r_walk = rotz(as_t(plan.root_yaw) - yaw_start) @ start[0][0, 0]

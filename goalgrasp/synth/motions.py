@@ -14,6 +14,7 @@ paper) or, for a share of them, within +-45 deg; never inside the support's foot
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -26,6 +27,7 @@ from goalgrasp.metrics import foot_sliding, ground_contact, max_vertex_speed
 from goalgrasp.objects import ObjectSurface, place_at_pose
 from goalgrasp.rotations import heading_angle
 from goalgrasp.synth.gate import grasp_gate
+from goalgrasp.synth.mocap_walks import WalkLibrary, gait_track, walk_steps
 from goalgrasp.synth.motion_solve import MotionSolveConfig, footprints, solve_motion
 from goalgrasp.synth.walk_plan import FPS, PlanConfig, plan_motion
 
@@ -50,6 +52,8 @@ class MotionConfig:
     ground_low: float = -0.01                    #: lowest vertex never below, m
     ground_high: float = 0.02                    #: ... nor above while standing, m
     max_speed: float = 8.0                       #: m/s, no vertex faster (no jumps)
+    mocap_walks: bool = False     #: walk with real CMU steps (goalgrasp.synth.mocap_walks)
+    walk_folder: str | None = None               #: the cmu_bvh folder; None: ../shared
 
 
 @dataclass
@@ -95,6 +99,23 @@ def sample_start(goal: Sequence, rng: np.random.Generator, config: MotionConfig 
         return Start(pos, heading, float(d))
     raise ValueError("no start position clear of the support; the scene's table surrounds "
                      "the object")
+
+
+_LIBRARIES: dict[tuple[int, str | None], WalkLibrary | None] = {}
+
+
+def _library(body: BodyModel, folder: str | None) -> WalkLibrary | None:
+    """The walk library of this process for ``body`` (cached: its clips retarget once per
+    shape), or ``None`` (warned once) without the data: the hand-made gait is used then."""
+    key = (id(body), folder)
+    if key not in _LIBRARIES:
+        try:
+            _LIBRARIES[key] = WalkLibrary(body, folder)
+        except FileNotFoundError as err:
+            warnings.warn(f"{err}; the approach walks fall back to the hand-made gait plan",
+                          stacklevel=3)
+            _LIBRARIES[key] = None
+    return _LIBRARIES[key]
 
 
 def _heights(body: BodyModel, shape: torch.Tensor) -> float:
@@ -144,10 +165,20 @@ def synthesize_motion(
     start_feet = footprints(body, s_out.vertices[0], s_out.joints[0], sole_pos)
     goal_feet = footprints(body, g_out.vertices[0], g_out.joints[0], sole_pos)
     travel = float((g_out.joints[0, wrist] - s_out.joints[0, wrist]).norm())
+    steps = None
+    library = _library(body, cfg.walk_folder) if cfg.mocap_walks else None
+    if library is not None:
+        cycle = library.cycle(library.choose(start.distance, rng), shape[0])
+        steps = walk_steps(cycle, start_feet, goal_feet, rng,
+                           float(rng.uniform(*cfg.plan.start_delay)))
     plan = plan_motion(start_feet, goal_feet, start_trans[0].double().numpy(),
                        goal_trans[0].double().numpy(), float(heading_angle(start_rot[0, 0])),
                        float(heading_angle(goal_rot[0, 0])), _heights(body, shape),
-                       min(travel, 1.0), rng, cfg.plan)
+                       min(travel, 1.0), rng, cfg.plan, steps=steps)
+    if steps is not None:
+        plan.gait, clip_z = gait_track(steps, plan.frames)
+        plan.source = steps.cycle.source
+        plan.root_z = plan.root_z + plan.walk * (clip_z - plan.root_z)
     pose = goal.object_pose[g]
     centre = torch.as_tensor(_object_centre(object_mesh, pose), dtype=dtype)
     rotations, translation = solve_motion(body, shape, (start_rot, start_trans),
@@ -166,7 +197,7 @@ def synthesize_motion(
               "goal": goal.meta.get("scene", {}).get("index") if goal.meta else None,
               "plan": {"footfalls": plan.footfalls, "reach_start": plan.reach_start,
                        "step_length": plan.step_length, "cadence": plan.cadence,
-                       "steps": len(plan.footfalls)}})
+                       "steps": len(plan.footfalls), "walk_clip": plan.source}})
     passed, reasons, metrics = motion_gate(body, seq, object_mesh, cfg)
     metrics.update(steps=len(plan.footfalls), frames=frames, distance=start.distance,
                    step_length=plan.step_length, cadence=plan.cadence)

@@ -100,6 +100,9 @@ class MotionPlan:
         footfalls: list of (frame, foot) of each footfall.
         reach_start: frame the reach starts.
         step_length, cadence: the sampled gait figures (m, steps/min).
+        gait: optional (T, J, 3) anatomical joint angles of a real walk on the plan's frames
+            (the solve's prior for the legs and the arm swing); ``None``: the hand-made pattern.
+        source: the real walk's clip id, or "".
     """
 
     frames: int
@@ -125,6 +128,8 @@ class MotionPlan:
     reach_start: int = 0
     step_length: float = 0.0
     cadence: float = 0.0
+    gait: np.ndarray | None = None
+    source: str = ""
 
     @property
     def stance(self) -> np.ndarray:
@@ -156,6 +161,7 @@ def plan_motion(
     hand_travel: float,
     rng: np.random.Generator,
     config: PlanConfig | None = None,
+    steps=None,
 ) -> MotionPlan:
     """Plan the approach from a standing start to a goal stance and grasp.
 
@@ -166,10 +172,14 @@ def plan_motion(
         stature: body height, m (scales the step length).
         hand_travel: distance the wrist travels during the reach, m (lengthens it).
         rng: random generator (gait figures, first foot, timing jitter).
+        steps: optional footsteps from a real walk
+            (:class:`goalgrasp.synth.mocap_walks.WalkSteps`): its footprints and timing
+            replace the hand-made ones (the pelvis, reach and gaze are planned as without).
     Returns:
         :class:`MotionPlan`.
     """
     cfg = config or PlanConfig()
+    walk = steps
     step_nominal = rng.uniform(*cfg.step_ratio) * stature
     cadence = rng.uniform(*cfg.cadence)
     step_time = 60.0 / cadence
@@ -215,6 +225,11 @@ def plan_motion(
             xy = pts[i] + side * width * normal
             sequence.append((foot, np.array([xy[0], xy[1], yaw])))
     step_len = length / steps if steps else 0.0
+    if walk is not None:
+        sequence = walk.sequence
+        step_len = float(np.mean([np.linalg.norm(b[1][:2] - a[1][:2]) for a, b in
+                                  zip(sequence[:-1], sequence[1:], strict=True)])) if len(
+            sequence) > 1 else 0.0
 
     # Timing: footfall k lands at times[k]; its swing takes swing_share of its step time.
     t = rng.uniform(*cfg.start_delay)
@@ -232,6 +247,9 @@ def plan_motion(
             lift_offs.append(t + duration * (1 - cfg.swing_share))
             t += duration
         landings.append(t)
+    if walk is not None:
+        lift_offs, landings = list(walk.lift_offs), list(walk.landings)
+        t = landings[-1]
     last_footfall = landings[-1] if landings else t
     reach_time = rng.uniform(*cfg.reach_time) + 0.25 * hand_travel
     end = max(last_footfall + rng.uniform(*cfg.settle), t + 0.5, reach_time + 0.3)
