@@ -16,7 +16,8 @@ contact run, in order of landing), contact timing and anatomical joint angles.
    bent and stretched gradually (a rotation and scale about that start foot growing with the
    step's share of the walk, so the path turns gently from the start heading) until the n-th
    footprint is the goal footprint of its foot; n is the step count whose stretch is nearest 1;
-   a closing step puts the other foot on its goal footprint;
+   a closing step puts the other foot on its goal footprint; from :data:`MIN_TWO_STEPS` of
+   travel n >= 2, so at least one footprint between the two stances is the clip's;
 3. the timing is the clip's (each lift-off and landing), the first step 30 % slower (from rest)
    and the last two 10 % and 25 % slower (stopping); a clip too short for the walk is extended
    by repeating its last stride.
@@ -48,6 +49,9 @@ HELD_OUT_SUBJECTS = (5, 6)
 """CMU subjects never used for the corpus's walks (kept for evaluation)."""
 EXCLUDED_CLIPS = ("07_12",)
 """Clips left out: 07_12's file holds no walk."""
+MIN_TWO_STEPS = 0.8
+"""Meters the feet travel from which the walk takes two clip steps before the closing step
+(one footprint from the clip between the start and goal stances)."""
 _SKIP_WORDS = ("uneven", "exaggerated")   # not a level everyday walk
 
 
@@ -211,7 +215,8 @@ def walk_steps(cycle: WalkCycle, start_feet: np.ndarray, goal_feet: np.ndarray,
                                             np.cos(start_feet[:, 2]).sum())])
     place = _rigid(src, dst)
     best = None
-    for n in range(1, 13):
+    travel = float(np.linalg.norm(goal_feet[:, :2].mean(0) - start_feet[:, :2].mean(0)))
+    for n in range(2 if travel > MIN_TWO_STEPS else 1, 13):
         f, _, _, fp = _extended(runs, i + n)
         here = place(fp)
         want = complex(*(goal_feet[f, :2] - origin[:2]))

@@ -1,0 +1,132 @@
+"""Approach walks from real people (goalgrasp.synth.mocap_walks, MotionConfig.mocap_walks).
+
+The CMU walks are retargeted onto the sequence's body; their footprints, timing and joint angles
+drive the approach. A 1.5 m start walks at least two alternating steps with the feet about a
+hand apart (stance width while walking, from the first landing to the last walking step's,
+before the closing step onto the goal stance, < 0.25 m), bends the knees like a person
+(smallest knee angle < 150 deg), keeps the feet planted (sliding <= 2 %) and is the same for
+the same seed. The tests skip without ../shared/data; the corpus then walks with the hand-made
+gait plan and warns (the last test).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+import goalgrasp.metrics.naturalness as nat
+from goalgrasp.synth.mocap_walks import (
+    EXCLUDED_CLIPS,
+    HELD_OUT_SUBJECTS,
+    WalkLibrary,
+    gait_track,
+    walk_steps,
+)
+
+pytestmark = pytest.mark.usefixtures("one_thread")
+
+WALKS = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "mocap" / "cmu_bvh"
+
+
+@pytest.fixture(scope="module")
+def library(anny_body):
+    if not (WALKS / "index.json").is_file():
+        pytest.skip(f"shared data not found at {WALKS} (lay ../shared beside the checkout); "
+                    "the corpus falls back to the hand-made gait plan with a warning")
+    return WalkLibrary(anny_body, WALKS)
+
+
+def _feet(x: float, y: float = 0.0, yaw: float = 0.0) -> np.ndarray:
+    """Standing footprints (2, 3) around (x, y) facing ``yaw``, 20 cm apart."""
+    side = 0.1 * np.array([-np.sin(yaw), np.cos(yaw)])
+    return np.array([[x + side[0], y + side[1], yaw], [x - side[0], y - side[1], yaw]])
+
+
+def test_library_leaves_out_the_held_out_subjects_and_broken_clips(library):
+    assert library.clips and library.slow
+    subjects = {int(c.split("_")[0]) for c in library.clips}
+    assert not subjects & set(HELD_OUT_SUBJECTS)
+    assert not set(library.clips) & set(EXCLUDED_CLIPS)
+    with pytest.raises(ValueError, match="not in the walk library"):
+        library.cycle("05_01", torch.zeros(6))
+
+
+def test_steps_alternate_turn_gently_and_end_on_the_goal_stance(library, anny_body):
+    cycle = library.cycle("02_01", anny_body.default_shape()[0])
+    assert library.cycle("02_01", anny_body.default_shape()[0]) is cycle       # cached
+    for dist in (0.6, 1.0, 2.0, 3.0):
+        goal = _feet(dist, 0.4 * dist, 0.3)            # off the start heading: a gentle turn
+        steps = walk_steps(cycle, _feet(0.0), goal, np.random.default_rng(0), 0.3)
+        feet = [f for f, _ in steps.sequence]
+        assert all(a != b for a, b in zip(feet[:-1], feet[1:], strict=True))
+        assert len(feet) >= (2 if dist >= 1.0 else 1)
+        for f, fp in steps.sequence[-2:]:
+            assert np.allclose(fp, goal[f])
+        assert np.all(np.diff(steps.plan_knots) > 0)
+        assert all(a < b for a, b in zip(steps.lift_offs, steps.landings, strict=True))
+        lengths = [np.linalg.norm(b[1][:2] - a[1][:2]) for a, b in
+                   zip(steps.sequence[:-1], steps.sequence[1:], strict=True)]
+        assert max(lengths, default=0.0) < 1.0                        # no giant strides
+        angles, root_z = gait_track(steps, 90)
+        assert angles.shape == (90, anny_body.num_joints, 3) and np.isfinite(angles).all()
+        assert 0.7 < root_z.min() and root_z.max() < 1.2
+
+
+@pytest.fixture(scope="module")
+def goal_grasp(anny_body):
+    """One accepted whole-body grasp of a built-in object (the grasp corpus's code)."""
+    from goalgrasp.objects import builtin_pool
+    from goalgrasp.synth.grasp_search import GraspSearchConfig
+    from goalgrasp.synth.grasps import GraspSynthConfig, ObjectCache, synthesize_scene
+    from goalgrasp.synth.scenes import scene_at
+
+    pool = builtin_pool()
+    cache = ObjectCache(pool)
+    cfg = GraspSynthConfig(search=GraspSearchConfig(sites=6, rolls=3, keep=3), per_scene=1)
+    for index in (2, 0, 5, 4):
+        result = synthesize_scene(scene_at(pool, 3, index, anny_body), anny_body, cache, cfg)
+        if result.sequences:
+            return result.sequences[0]
+    pytest.fail("no grasp accepted in the fixture's scenes")
+
+
+def test_a_start_of_one_and_a_half_meters_walks_like_a_person(library, anny_body, goal_grasp):
+    from goalgrasp.data import resolve_object
+    from goalgrasp.synth.mocap_retarget import RetargetResult, retarget_points
+    from goalgrasp.synth.motions import MotionConfig, sample_start, synthesize_motion
+
+    obj = resolve_object(goal_grasp)
+    cfg = MotionConfig(mocap_walks=True, walk_folder=str(WALKS))
+    start = sample_start(goal_grasp, np.random.default_rng(3), distance=1.5)
+    runs = [synthesize_motion(anny_body, goal_grasp, start, obj, np.random.default_rng(5), cfg)
+            for _ in range(2)]
+    res = runs[0]
+    assert res.passed, res.reasons
+    assert res.metrics["foot_sliding"] <= 2.0
+    seq = res.sequence
+    assert seq.meta["plan"]["walk_clip"] in library.clips
+    assert np.array_equal(seq.rotations, runs[1].sequence.rotations)         # deterministic
+    assert np.array_equal(seq.translation, runs[1].sequence.translation)
+    body_motion = RetargetResult(torch.as_tensor(seq.rotations),
+                                 torch.as_tensor(seq.translation), torch.as_tensor(seq.shape),
+                                 np.zeros((seq.num_frames, 2), bool))
+    points, roles, soles = retarget_points(anny_body, body_motion)
+    p = points.numpy()
+    fig = nat.naturalness_figures(p, roles, seq.fps, lowest=soles)
+    assert seq.meta["plan"]["steps"] >= 2 and fig["alternation"] == 1.0
+    assert fig["min_knee_angle_deg"] < 150.0
+    falls = seq.meta["plan"]["footfalls"]  # from the first landing to the last walking step's
+    span = slice(falls[0][0], falls[-2][0] + 1)
+    walking = nat.walking_frames(p, roles, seq.fps)[span]
+    assert walking.any()
+    assert float(np.median(nat.stance_width(p, roles)[span][walking])) < 0.25
+
+
+def test_without_the_data_the_corpus_keeps_the_hand_made_gait(anny_body, tmp_path):
+    from goalgrasp.synth.motions import _library
+
+    with pytest.warns(UserWarning, match="hand-made gait"):
+        assert _library(anny_body, str(tmp_path)) is None
