@@ -15,7 +15,10 @@ matches each grasp exactly while the person stands naturally:
   (:mod:`goalgrasp.body.limits`): people turn and nod the head to look, they rarely tilt it
   sideways, and a relaxed left arm does not swing out (neck and head lateral bending, left
   shoulder abduction kept at their standing values);
-* no body vertex inside the object or the support.
+* no body vertex inside the object or the support;
+* a pose prior (:mod:`goalgrasp.synth.pose_prior`, weight :attr:`WholeBodyConfig.pose_prior`):
+  the negative log-likelihood of the posture joints under retargeted CMU mocap (trunk upright,
+  head level, the free arm relaxed).
 
 The stance is chosen by the solver: it starts from a standing pose facing the object at a
 reachable distance (the right shoulder behind the palm along the approach direction) and moves
@@ -33,6 +36,7 @@ from goalgrasp.body.base import BodyModel
 from goalgrasp.body.limits import joint_limits
 from goalgrasp.body.standing import standing_pose
 from goalgrasp.objects.sdf_grid import box_signed_distance
+from goalgrasp.synth.pose_prior import load_default_prior
 
 __all__ = ["WholeBodyConfig", "WholeBodyTarget", "WholeBodyResult", "solve_whole_body"]
 
@@ -51,6 +55,7 @@ class WholeBodyConfig:
     head: float = 300.0          #: per (1 - cos) of the head direction error
     limits: float = 3e3          #: per rad^2 beyond the joint limits
     natural: float = 2.0         #: per rad^2 away from the standing pose (scaled per joint)
+    pose_prior: float = 0.05     #: per nat of the mocap pose prior's NLL (synth.pose_prior)
     contact: float = 3e5         #: per m^2 of body vertex inside object or support
     clearance: float = 0.004     #: margin kept from the object for non-hand body parts, m
     reach: float = 0.42          #: initial horizontal distance right shoulder -> palm, m
@@ -171,6 +176,7 @@ def solve_whole_body(
     posture_mask = _posture_mask(body).to(device=device, dtype=dtype)  # (J, 3)
     with torch.no_grad():
         posture0 = limits.angles(base)
+    prior = load_default_prior(body) if cfg.pose_prior > 0 else None
 
     omega = torch.zeros(batch, body.num_joints, 3, dtype=dtype, device=device, requires_grad=True)
     shift = torch.zeros(batch, 3, dtype=dtype, device=device, requires_grad=True)
@@ -206,10 +212,12 @@ def solve_whole_body(
         inside_sup = (-box_signed_distance(body_v, target.support_centre[:, None],
                                            target.support_size[:, None])).clamp(min=0)
         terms["contact"] = (inside_obj.square() + inside_sup.square()).sum(-1)
+        if prior is not None:
+            terms["pose_prior"] = prior.nll(rotations)
         weights = {"hand": cfg.hand, "soles": cfg.soles, "com": cfg.com, "stance": cfg.stance,
                    "head": cfg.head,
                    "limits": cfg.limits, "natural": 1.0, "contact": cfg.contact,
-                   "posture": cfg.posture}
+                   "posture": cfg.posture, "pose_prior": cfg.pose_prior}
         loss = sum(weights[k] * terms[k] for k in terms)
         return loss, terms, rotations, translation
 
