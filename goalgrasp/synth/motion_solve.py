@@ -33,6 +33,7 @@ import torch
 from goalgrasp.body.base import BodyModel
 from goalgrasp.body.limits import joint_limits
 from goalgrasp.rotations import heading_angle, rotz
+from goalgrasp.synth.pose_prior import load_default_prior
 from goalgrasp.synth.walk_plan import MotionPlan
 
 __all__ = ["MotionSolveConfig", "solve_motion", "footprints"]
@@ -56,6 +57,7 @@ class MotionSolveConfig:
     smooth: float = 300.0      #: per rad^2 of joint angle acceleration (per frame^2)
     root_smooth: float = 3e4   #: per m^2 of root acceleration (per frame^2)
     limits: float = 1e3        #: per rad^2 beyond the joint limits
+    pose_prior: float = 0.0    #: per nat of the mocap pose prior's NLL per frame (off: unmeasured)
 
 
 def footprints(body: BodyModel, vertices: torch.Tensor, joints: torch.Tensor,
@@ -284,6 +286,8 @@ def solve_motion(
                                                         - wrist_rot).square().sum((-1, -2))
                                             ).sum()
         loss = loss + cfg.prior * ((angles - angles0).square().sum(-1) * prior_w).sum()
+        if cfg.pose_prior:  # synth.pose_prior: posture likely under the CMU mocap
+            loss = loss + cfg.pose_prior * load_default_prior(body).nll(rotations).sum()
         acc = angles[2:] - 2 * angles[1:-1] + angles[:-2]
         loss = loss + cfg.smooth * acc.square().sum()
         root_acc = translation[2:] - 2 * translation[1:-1] + translation[:-2]

@@ -247,8 +247,16 @@ def fit_pose_prior(body: BodyModel, rotations: torch.Tensor, components: int = 4
                      joint_names=names, joints=joints, meta=dict(meta or {}))
 
 
+_LOADED: dict[tuple[str, float], PosePrior] = {}
+
+
 def load_default_prior(body: BodyModel) -> PosePrior:
-    """The shipped prior (:data:`DEFAULT_PRIOR_PATH`), checked against ``body``'s joints."""
-    prior = PosePrior.load(DEFAULT_PRIOR_PATH)
+    """The shipped prior (:data:`DEFAULT_PRIOR_PATH`), checked against ``body``'s joints (read
+    once per file version: solvers may call this every step)."""
+    key = (str(DEFAULT_PRIOR_PATH), DEFAULT_PRIOR_PATH.stat().st_mtime
+           if DEFAULT_PRIOR_PATH.is_file() else 0.0)
+    if key not in _LOADED:
+        _LOADED[key] = PosePrior.load(DEFAULT_PRIOR_PATH)
+    prior = _LOADED[key]
     prior.check_body(body)
     return prior
