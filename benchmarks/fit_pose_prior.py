@@ -150,7 +150,7 @@ def main() -> None:
     parser.add_argument("--cache", type=Path, help="keep the retargeted frames in this file")
     parser.add_argument("--no-fit", action="store_true", help="load --out instead of fitting")
     parser.add_argument("--scenes", type=int, default=0, help="built-in grasp scenes")
-    parser.add_argument("--weights", type=float, nargs="*", default=[0.0, 0.05])
+    parser.add_argument("--weights", type=float, nargs="*", default=[0.0, 0.1])
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--render", type=Path, help="write a PNG per weight to this folder")

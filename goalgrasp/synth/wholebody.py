@@ -55,7 +55,7 @@ class WholeBodyConfig:
     head: float = 300.0          #: per (1 - cos) of the head direction error
     limits: float = 3e3          #: per rad^2 beyond the joint limits
     natural: float = 2.0         #: per rad^2 away from the standing pose (scaled per joint)
-    pose_prior: float = 0.05     #: per nat of the mocap pose prior's NLL (synth.pose_prior)
+    pose_prior: float = 0.1      #: per nat of the mocap pose prior's NLL (synth.pose_prior)
     contact: float = 3e5         #: per m^2 of body vertex inside object or support
     clearance: float = 0.004     #: margin kept from the object for non-hand body parts, m
     reach: float = 0.42          #: initial horizontal distance right shoulder -> palm, m
