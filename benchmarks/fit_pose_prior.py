@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -197,7 +198,8 @@ def main() -> None:
               "|L abduction| deg | NLL median | s |\n" + "| --- " * 8 + "|")
         for w in args.weights:
             t0 = time.perf_counter()
-            solved, target, accepted, candidates, _ = grasps(body, args.scenes, args.seed, w)
+            solved, target, accepted, candidates, results = grasps(body, args.scenes,
+                                                                   args.seed, w)
             fig = posture_figures(body, solved.rotations, solved.translation, target.shape)
             with torch.no_grad():
                 nll = prior.nll(solved.rotations.double())
@@ -205,6 +207,9 @@ def main() -> None:
             print(f"| {w:g} | {candidates} | {accepted}/{candidates} | {med['lean_deg']:.1f} | "
                   f"{med['roll_deg']:.1f} | {med['abduction_deg']:.1f} | "
                   f"{float(nll.median()):.1f} | {time.perf_counter() - t0:.0f} |", flush=True)
+            reasons = sum((r.rejected for r in results), Counter())
+            reasons.pop("rejected grasps", None)
+            print(f"  rejected: {dict(reasons.most_common(4))}")
             if held_nll is not None and w == 0:
                 share = float((nll[:, None] > held_nll[None]).double().mean())
                 print(f"  grasps (no prior) score above {100 * share:.0f} % of held-out "
