@@ -61,7 +61,9 @@ KNEE_FLEX = math.radians(4.0)
 #: Out-toeing of each foot (half the 14° between the feet of McIlroy & Maki 1997).
 TOE_OUT = math.radians(7.0)
 #: Passes of the sole correction measured on the posed soles (skinning blends foot and shank).
-_SOLE_PASSES = 3
+_SOLE_PASSES = 2
+#: Sole height difference below which the lower sole is not lifted, meters.
+_LIFT_TOLERANCE_M = 1e-4
 _SIDES = ("left", "right")
 
 
@@ -193,9 +195,12 @@ def _leg_pose(body: BodyModel, rest: RestState, rotations: torch.Tensor,
     """Stand the legs and level the feet (module docstring), in place on ``rotations`` (root
     identity); a second pass lifts the lower sole to the other (a leg longer than its twin)."""
     lift = torch.zeros(rotations.shape[0], 2, dtype=rotations.dtype, device=rotations.device)
-    for _ in range(2):
+    for attempt in range(2):
         lowest = _level_feet(body, rest, rotations, _stand_legs(body, rotations, joints, lift))
-        lift = lift + lowest.amax(dim=1, keepdim=True) - lowest
+        gap = lowest.amax(dim=1, keepdim=True) - lowest
+        if attempt == 1 or float(gap.max()) < _LIFT_TOLERANCE_M:
+            break
+        lift = lift + gap
 
 
 def standing_pose(
