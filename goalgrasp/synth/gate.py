@@ -3,15 +3,19 @@
 A grasp is kept only if all hold (thresholds are module constants):
 
 * the grasp holds: thumb and at least two other fingers within 5 mm of the object;
+* the thumb opposes a finger: ``opposition_cos``, the lowest cosine between the thumb's contact
+  normal and a touching finger's, is at most :data:`OPPOSITION_COS` (a firm wrap or pinch reads
+  near -1; fingertips resting on one face of a board near +1);
+* the object fits one hand: its minimum caliper width (the narrowest distance between two
+  parallel planes enclosing its convex hull) is at most the hand's span,
+  :data:`HAND_SPAN_M` scaled by the body's hand length over :data:`HAND_LENGTH_M`;
 * the deepest right-hand vertex is at most 3 mm inside the object;
 * no other body vertex is more than 5 mm inside the object or the support;
 * each foot's lowest sole vertex is within 1 cm of the ground;
 * the head looks at the object: orientation error at most 15°;
 * joint limits respected (within 2°).
 
-Failures are rejected and counted by reason, never kept. Reported but not (yet) gated: the
-thumb's opposition (``opposition_cos``, the lowest cosine between the thumb's contact normal
-and a touching finger's; a firm wrap or pinch reads below :data:`OPPOSITION_COS`).
+Failures are rejected and counted by reason (:data:`REASONS`), never kept.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import torch
+from scipy.spatial import ConvexHull, QhullError
 
 from goalgrasp import metrics
 from goalgrasp.body.base import BodyModel
@@ -27,8 +32,9 @@ from goalgrasp.body.limits import joint_limits
 from goalgrasp.objects.sdf_grid import box_signed_distance
 from goalgrasp.objects.surface import ObjectSurface
 
-__all__ = ["GateResult", "grasp_gate", "HAND_PENETRATION_MM", "BODY_PENETRATION_MM",
-           "SOLE_TOLERANCE_M", "HEAD_ERROR_DEG", "LIMIT_TOLERANCE_DEG", "OPPOSITION_COS"]
+__all__ = ["GateResult", "grasp_gate", "hand_span", "min_width", "REASONS",
+           "HAND_PENETRATION_MM", "BODY_PENETRATION_MM", "SOLE_TOLERANCE_M", "HEAD_ERROR_DEG",
+           "LIMIT_TOLERANCE_DEG", "OPPOSITION_COS", "HAND_SPAN_M", "HAND_LENGTH_M"]
 
 HAND_PENETRATION_MM = 3.0
 BODY_PENETRATION_MM = 5.0
@@ -36,6 +42,19 @@ SOLE_TOLERANCE_M = 0.01
 HEAD_ERROR_DEG = 15.0
 LIMIT_TOLERANCE_DEG = 2.0
 OPPOSITION_COS = -0.3
+#: The widest object one adult hand closes around (thumb on one side, fingers on the other),
+#: meters: a chosen value, about 0.58 hand length (a 0.10-0.12 m grasp aperture); the hand
+#: search's wraps take parts up to 9.5 cm thick (``synth.grasp_search``), this leaves a margin
+#: for a pinch across an edge.
+HAND_SPAN_M = 0.11
+#: The hand length (wrist to middle fingertip) :data:`HAND_SPAN_M` is for, meters: an adult of
+#: about 1.76 m (hand length about 0.108 of stature; Drillis & Contini 1966, in Winter,
+#: *Biomechanics and Motor Control of Human Movement*, fig. 4.1).
+HAND_LENGTH_M = 0.19
+#: Every rejection reason, in the order the checks run.
+REASONS = ("grasp does not hold", "thumb not opposing", "object wider than the hand",
+           "hand penetration", "body penetrates object", "body penetrates support",
+           "soles off the ground", "head not looking", "joint limits")
 
 
 @dataclass
@@ -47,7 +66,8 @@ class GateResult:
         reasons: per grasp, the names of the failed checks.
         metrics: per-grasp figures, each (B,) numpy: hand_penetration_mm, hand_inside_share,
             body_penetration_mm, support_penetration_mm, sole_height_m (worst foot),
-            head_error_deg, fingers_in_contact, holds, limit_violation_deg.
+            head_error_deg, fingers_in_contact, holds, opposition_cos, object_width_m,
+            hand_span_m, limit_violation_deg.
         contact: (B, K) bool right-hand vertices within 5 mm of the object.
     """
 
@@ -75,6 +95,38 @@ def _opposition(hand: torch.Tensor, surface: ObjectSurface, regions) -> np.ndarr
                                        torch.ones_like(touch, dtype=n.dtype))
                            for n, touch in contact[1:]])
     return cosines.min(0).values.numpy()
+
+
+def min_width(points: np.ndarray | torch.Tensor) -> float:
+    """The minimum caliper width of points' convex hull (N, 3), meters: the least distance
+    between two parallel planes enclosing them, over the hull's face normals (exact where a face
+    rests on one plane) and 512 directions spread over the sphere (edge-on cases, within a few
+    millimetres of the exact width)."""
+    p = np.asarray(points.detach().cpu() if torch.is_tensor(points) else points, np.float64)
+    if p.ndim != 2 or p.shape[1] != 3 or len(p) < 4:
+        raise ValueError(f"points must be an (N >= 4, 3) array, got shape {p.shape}; pass the "
+                         "object's vertices.")
+    k = np.arange(512) + 0.5  # a Fibonacci sphere: near-uniform directions
+    z, angle = 1 - 2 * k / 512, np.pi * (1 + 5 ** 0.5) * k
+    ring = np.sqrt(1 - z ** 2)
+    sphere = np.stack([ring * np.cos(angle), ring * np.sin(angle), z], axis=1)
+    try:
+        normals = np.concatenate([ConvexHull(p).equations[:, :3], sphere])
+    except QhullError:  # flat or degenerate: the sampled directions alone
+        normals = sphere
+    proj = p @ normals.T
+    return float((proj.max(0) - proj.min(0)).min())
+
+
+def hand_span(body: BodyModel, shape: torch.Tensor) -> torch.Tensor:
+    """(B,) the hand span of shapes (B, S), meters: :data:`HAND_SPAN_M` scaled by the right
+    hand's length (the wrist joint to the farthest middle-finger vertex, rest pose) over
+    :data:`HAND_LENGTH_M`."""
+    with torch.no_grad():
+        rest = body.rest(shape, vertex_ids=body.regions.right_fingers["middle"])
+        wrist = rest.joints[:, body.roles.index("wrist", "right")]
+        length = (rest.vertices - wrist[:, None]).norm(dim=-1).amax(dim=1)
+    return HAND_SPAN_M * length / HAND_LENGTH_M
 
 
 def grasp_gate(
@@ -127,8 +179,13 @@ def grasp_gate(
             v, look_at.expand(v.shape[0], 3), regions.head_pair))
         violation = joint_limits(body).violation(rotations).amax(dim=(1, 2)).rad2deg()
     n_fingers = np.sum([np.atleast_1d(f) for f in fingers.values()], axis=0)
+    width = min_width(surface.vertices)
+    span = hand_span(body, shape).double().cpu().numpy()
+    span = np.broadcast_to(span, (v.shape[0],)).copy()
     checks = {
         "grasp does not hold": ~holds,
+        "thumb not opposing": opposition > OPPOSITION_COS,
+        "object wider than the hand": np.full(v.shape[0], width) > span,
         "hand penetration": depth > HAND_PENETRATION_MM,
         "body penetrates object": body_pen.numpy() > BODY_PENETRATION_MM,
         "body penetrates support": sup_pen.numpy() > BODY_PENETRATION_MM,
@@ -151,6 +208,8 @@ def grasp_gate(
             "fingers_in_contact": n_fingers,
             "holds": holds,
             "opposition_cos": opposition,
+            "object_width_m": np.full(batch, width),
+            "hand_span_m": span,
             "limit_violation_deg": violation.numpy(),
         },
         contact=np.asarray(mask),

@@ -14,6 +14,7 @@ from goalgrasp.objects import (
     place_object,
 )
 from goalgrasp.objects.sdf_grid import box_signed_distance
+from goalgrasp.synth.gate import OPPOSITION_COS
 from goalgrasp.synth.grasp_search import GraspSearchConfig, GraspSearchError, search_hand_grasps
 from goalgrasp.synth.grasps import GraspSynthConfig, ObjectCache, synthesize_scene
 from goalgrasp.synth.hand import RightHand
@@ -93,7 +94,9 @@ def _scene(name, position, support_c=SUPPORT_C, support_s=SUPPORT_S, shape=None)
 
 
 def test_whole_body_solve_meets_the_gate_on_a_small_batch(anny_body):
-    scene = _scene("bottle", (0.12, 0.0, 0.8), shape=anny_body.default_shape()[0].numpy())
+    # A cylinder: of the fast search's three bottle wraps none has the thumb opposing (cosines
+    # 0.28-0.59), so the gate refuses them all; one cylinder wrap opposes (-0.35).
+    scene = _scene("cylinder", (0.12, 0.0, 0.8), shape=anny_body.default_shape()[0].numpy())
     cfg = GraspSynthConfig(search=FAST, wholebody=WholeBodyConfig(), per_scene=3)
     result = synthesize_scene(scene, anny_body, ObjectCache(), cfg)
     assert result.candidates >= 2
@@ -102,6 +105,8 @@ def test_whole_body_solve_meets_the_gate_on_a_small_batch(anny_body):
         assert figure["holds"] and figure["hand_penetration_mm"] <= 3.0
         assert figure["sole_height_m"] <= 0.01 and figure["head_error_deg"] <= 15.0
         assert figure["hand_error_mm"] <= 5.0
+        assert figure["opposition_cos"] <= OPPOSITION_COS
+        assert figure["object_width_m"] <= figure["hand_span_m"]
         seq.validate()
         assert seq.num_frames == 1 and seq.grasp_frame == 0
         # The saved pose reproduces the figures: soles on the ground.
