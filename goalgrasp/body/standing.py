@@ -40,6 +40,7 @@ turn of the root about z (:func:`goalgrasp.rotations.heading_rotation`).
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 import roma
 import torch
@@ -208,14 +209,19 @@ def standing_pose(
     shape: torch.Tensor,
     position: torch.Tensor | None = None,
     heading: torch.Tensor | None = None,
+    legs: Literal["relaxed", "apose"] = "apose",
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Relaxed standing pose with the soles on z = 0 (module docstring).
+    """Standing pose with the soles on z = 0 (module docstring).
 
     Args:
         body: a body model.
         shape: (B, S) shapes.
         position: (B, 2) ground position (x, y) under the root joint, meters; default origin.
         heading: (B,) facing direction in radians (0 = +x, counter-clockwise); default 0.
+        legs: ``"relaxed"``: ankles under the hips, knees nearly straight, soles level (module
+            docstring); ``"apose"``: the backend's reference (A-pose) legs, the start pose the
+            shipped networks and the current corpus were made with (the default until the
+            corpus is rebuilt and the networks retrained on relaxed starts, issues 14 and 15).
     Returns:
         rotations (B, J, 3, 3) and translation (B, 3) for ``body(rotations, translation, shape)``.
     """
@@ -226,13 +232,16 @@ def standing_pose(
     heading = torch.zeros(batch, dtype=dtype, device=device) if heading is None else heading
     check_shape("position", position, (batch, 2))
     check_shape("heading", heading, (batch,))
+    if legs not in ("relaxed", "apose"):
+        raise ValueError(f"legs must be 'relaxed' or 'apose', got {legs!r}.")
     with torch.no_grad():
         rest = body.rest(shape, vertex_ids=body.regions.soles.to(device))
         rotations = body.identity_pose(batch).to(dtype)
         zero = torch.zeros(batch, 3, dtype=dtype, device=device)
         joints = body.pose(rest, rotations, zero).joints
         _arm_pose(body, rotations, joints)
-        _leg_pose(body, rest, rotations, joints)
+        if legs == "relaxed":
+            _leg_pose(body, rest, rotations, joints)
         rotations[:, 0] = heading_rotation(heading)
         soles = body.pose(rest, rotations, zero).vertices
         lowest = soles[..., 2].min(dim=1).values

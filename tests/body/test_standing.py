@@ -81,7 +81,7 @@ def test_docstring_table_statures(anny_body):
 
 def test_legs_under_the_hips_feet_flat(anny_body):
     shapes = _table(anny_body)
-    f = stance_figures(anny_body, *standing_pose(anny_body, shapes), shapes)
+    f = stance_figures(anny_body, *standing_pose(anny_body, shapes, legs="relaxed"), shapes)
     hips, ankles = f["hip_separation_m"], f["ankle_separation_m"]
     assert 0.12 <= float(ankles[0]) <= 0.25                      # the default adult
     assert torch.allclose(ankles, STANCE_RATIO * hips, rtol=0.01)  # scales with the body
@@ -99,16 +99,21 @@ def test_narrower_than_the_reference_a_pose(anny_body):
     shapes = anny_body.default_shape(1)
     before = stance_figures(anny_body, anny_body.identity_pose(1), torch.zeros(1, 3),
                             shapes)["ankle_separation_m"]
-    after = stance_figures(anny_body, *standing_pose(anny_body, shapes),
+    after = stance_figures(anny_body, *standing_pose(anny_body, shapes, legs="relaxed"),
                            shapes)["ankle_separation_m"]
     assert float(before) > 0.35 and float(before - after) > 0.1
+    # The default keeps the reference legs (the start pose the shipped networks know).
+    kept = stance_figures(anny_body, *standing_pose(anny_body, shapes), shapes)
+    assert abs(float(kept["ankle_separation_m"] - before)) < 1e-3
+    with pytest.raises(ValueError, match="legs must be 'relaxed' or 'apose', got 'wide'"):
+        standing_pose(anny_body, shapes, legs="wide")
 
 
 def test_figures_do_not_depend_on_heading_or_position(anny_body):
     shapes = anny_body.default_shape(3)
     rot, trans = standing_pose(anny_body, shapes, torch.tensor([[0.0, 0.0], [1.0, -2.0],
                                                                 [3.0, 0.5]]),
-                               torch.tensor([0.0, 2.0, -1.0]))
+                               torch.tensor([0.0, 2.0, -1.0]), legs="relaxed")
     f = stance_figures(anny_body, rot, trans, shapes)
     for name, value in f.items():
         assert float((value - value[0]).abs().max()) < 1e-3, name
@@ -117,7 +122,8 @@ def test_figures_do_not_depend_on_heading_or_position(anny_body):
 def test_smplx_stands_too(smplx_body):
     shapes = smplx_body.default_shape(2)
     shapes[1, :3] = torch.tensor([1.0, -1.0, 0.5])  # a random shape: legs of unequal length
-    rot, trans = standing_pose(smplx_body, shapes, heading=torch.tensor([0.0, 1.0]))
+    rot, trans = standing_pose(smplx_body, shapes, heading=torch.tensor([0.0, 1.0]),
+                               legs="relaxed")
     f = stance_figures(smplx_body, rot, trans, shapes)
     assert torch.allclose(f["ankle_separation_m"], STANCE_RATIO * f["hip_separation_m"],
                           rtol=0.01)
@@ -133,7 +139,7 @@ def test_smplx_stands_too(smplx_body):
 @pytest.mark.parametrize("backend", ["anny", "smplx"])
 def test_within_joint_limits(backend, anny_body, smplx_body):
     body = anny_body if backend == "anny" else smplx_body
-    rot, _ = standing_pose(body, body.default_shape(1))
+    rot, _ = standing_pose(body, body.default_shape(1), legs="relaxed")
     assert float(joint_limits(body).violation(rot).max()) < math.radians(0.5)
 
 
