@@ -32,9 +32,9 @@ import torch
 
 from goalgrasp.body.anny_body import AnnyBody
 from goalgrasp.data.mocap import load_mocap
+from goalgrasp.data.mocap.skeleton import read_cmu_bvh
 from goalgrasp.metrics.naturalness import head_roll, trunk_lean
 from goalgrasp.synth.mocap_retarget import retarget_clip
-from goalgrasp.synth.mocap_roles import read_cmu_bvh
 from goalgrasp.synth.pose_prior import DEFAULT_PRIOR_PATH, PosePrior, fit_pose_prior
 
 HELD_OUT = (5, 6)

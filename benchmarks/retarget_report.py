@@ -31,13 +31,13 @@ import torch
 
 import goalgrasp.metrics.naturalness as nat
 from goalgrasp.body.anny_body import AnnyBody
-from goalgrasp.synth.mocap_retarget import retarget_clip, retarget_points
-from goalgrasp.synth.mocap_roles import (
+from goalgrasp.data.mocap.skeleton import (
     naturalness_roles,
     prepare_clip,
     read_cmu_bvh,
     skeleton_roles,
 )
+from goalgrasp.synth.mocap_retarget import retarget_clip, retarget_points
 
 COLUMNS = (
     ("stance_width_m", "stance width m", "{:.3f}"),

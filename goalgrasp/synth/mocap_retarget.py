@@ -1,8 +1,8 @@
 """Retarget a motion-capture clip onto Anny of any shape: joint-angle transfer plus planted feet.
 
 Input: a :class:`goalgrasp.data.mocap.MocapClip` (joint positions only: ``read_bvh``,
-``read_asf_amc``, ``load_mocap``, or :func:`goalgrasp.synth.mocap_roles.read_cmu_bvh`), whose
-points :func:`~goalgrasp.synth.mocap_roles.skeleton_roles` names. Output: a
+``read_asf_amc``, ``load_mocap``, or :func:`goalgrasp.data.mocap.skeleton.read_cmu_bvh`), whose
+points :func:`~goalgrasp.data.mocap.skeleton.skeleton_roles` names. Output: a
 :class:`RetargetResult` for ``body(rotations, translation, shape)`` at 30 fps (DESIGN §2:
 z-up, meters, the body's rotations relative to their parents in rest-aligned axes,
 ``rotations[:, 0]`` the root's world orientation, ``translation`` the root joint's world
@@ -10,7 +10,7 @@ position), with per-frame foot contacts.
 
 Method, per frame and batched over frames (torch float32, deterministic, no optimiser):
 
-1. **The clip, ready** (:func:`~goalgrasp.synth.mocap_roles.prepare_clip`): its rest-pose
+1. **The clip, ready** (:func:`~goalgrasp.data.mocap.skeleton.prepare_clip`): its rest-pose
    lead-in dropped, resampled to 30 fps, then scaled by ``s`` = Anny's hip-to-ankle length over
    the clip's (median over frames, both legs), so every length, speed and the root path are
    Anny-sized.
@@ -54,8 +54,8 @@ from scipy.ndimage import gaussian_filter1d, minimum_filter1d
 
 from goalgrasp.body.base import BodyModel
 from goalgrasp.data.mocap import MocapClip
+from goalgrasp.data.mocap.skeleton import lead_in_frames, prepare_clip, skeleton_roles
 from goalgrasp.synth import mocap_plant as plant
-from goalgrasp.synth.mocap_roles import lead_in_frames, prepare_clip, skeleton_roles
 from goalgrasp.synth.mocap_transfer import (
     ANNY_JOINTS,
     SIDES,
@@ -329,7 +329,7 @@ def retarget_clip(clip: MocapClip, body: BodyModel, shape: torch.Tensor | None =
         body: an Anny body model (``goalgrasp.body.anny_body.AnnyBody``, ``anny-notoes`` rig).
         shape: (S,) or (1, S) body shape; default ``body.default_shape()``.
         roles: optional role -> clip joint name overrides
-            (``goalgrasp.synth.mocap_roles.SKELETON_ROLES``).
+            (``goalgrasp.data.mocap.skeleton.SKELETON_ROLES``).
         config: :class:`RetargetConfig`.
     Returns:
         :class:`RetargetResult` at ``config.fps``.

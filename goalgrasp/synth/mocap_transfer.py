@@ -1,7 +1,7 @@
 """Joint-angle transfer from a motion-capture skeleton onto Anny, rest-pose differences removed.
 
 Step 2 of :mod:`goalgrasp.synth.mocap_retarget`. Inputs are the (scaled) clip's points per role
-(``goalgrasp.synth.mocap_roles.SKELETON_ROLES``), each (T, 3), world frame, z up, meters.
+(``goalgrasp.data.mocap.skeleton.SKELETON_ROLES``), each (T, 3), world frame, z up, meters.
 Rotations are (T, 3, 3) world rotations of Anny's bones (their chained rotations ``F``: they take
 a vector of the reference pose, all rotations identity, to the world) or local rotations in
 rest-aligned axes (``F_parent^T F``), float32.
@@ -226,7 +226,7 @@ def transfer_angles(body: BodyModel, ref: AnnyReference, q: dict[str, torch.Tens
         body: the Anny body model.
         ref: its :class:`AnnyReference`.
         q: role -> (T, 3) clip points (scaled to Anny), the roles of
-            ``goalgrasp.synth.mocap_roles.skeleton_roles``.
+            ``goalgrasp.data.mocap.skeleton.skeleton_roles``.
         straight_deg: degrees of bend below which a hinge axis blends into its parent's.
     Returns:
         ``(rot, world)``: (T, J, 3, 3) local rotations (identity for the legs and the rest),

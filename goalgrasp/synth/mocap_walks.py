@@ -102,8 +102,8 @@ class WalkLibrary:
 
     def cycle(self, clip_id: str, shape: torch.Tensor) -> WalkCycle:
         """The clip ``clip_id`` retargeted onto ``shape`` ((S,) or (1, S)), cached."""
+        from goalgrasp.data.mocap.skeleton import read_cmu_bvh
         from goalgrasp.synth.mocap_retarget import retarget_clip
-        from goalgrasp.synth.mocap_roles import read_cmu_bvh
 
         if clip_id not in self.clips:
             raise ValueError(f"clip {clip_id!r} is not in the walk library; use one of "

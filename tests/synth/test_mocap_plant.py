@@ -10,9 +10,7 @@ import roma
 import torch
 
 from goalgrasp.data.mocap import MocapClip
-from goalgrasp.synth import mocap_plant as plant
-from goalgrasp.synth import mocap_transfer as xfer
-from goalgrasp.synth.mocap_roles import (
+from goalgrasp.data.mocap.skeleton import (
     OPTIONAL_ROLES,
     SKELETON_ROLES,
     is_daz_skeleton,
@@ -20,6 +18,8 @@ from goalgrasp.synth.mocap_roles import (
     prepare_clip,
     skeleton_roles,
 )
+from goalgrasp.synth import mocap_plant as plant
+from goalgrasp.synth import mocap_transfer as xfer
 
 DAZ = ("hip", "abdomen", "chest", "neck", "head", "leftEye", "rightEye", "lCollar", "lShldr",
        "lForeArm", "lHand", "rCollar", "rShldr", "rForeArm", "rHand", "lThigh", "lShin", "lFoot",

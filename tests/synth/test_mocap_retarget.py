@@ -18,13 +18,13 @@ import torch
 
 import goalgrasp.metrics.naturalness as nat
 from goalgrasp.data.mocap import load_mocap
-from goalgrasp.synth.mocap_retarget import RetargetConfig, retarget_clip, retarget_points
-from goalgrasp.synth.mocap_roles import (
+from goalgrasp.data.mocap.skeleton import (
     naturalness_roles,
     prepare_clip,
     read_cmu_bvh,
     skeleton_roles,
 )
+from goalgrasp.synth.mocap_retarget import RetargetConfig, retarget_clip, retarget_points
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 

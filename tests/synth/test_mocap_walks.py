@@ -75,24 +75,6 @@ def test_steps_alternate_turn_gently_and_end_on_the_goal_stance(library, anny_bo
         assert 0.7 < root_z.min() and root_z.max() < 1.2
 
 
-@pytest.fixture(scope="module")
-def goal_grasp(anny_body):
-    """One accepted whole-body grasp of a built-in object (the grasp corpus's code)."""
-    from goalgrasp.objects import builtin_pool
-    from goalgrasp.synth.grasp_search import GraspSearchConfig
-    from goalgrasp.synth.grasps import GraspSynthConfig, ObjectCache, synthesize_scene
-    from goalgrasp.synth.scenes import scene_at
-
-    pool = builtin_pool()
-    cache = ObjectCache(pool)
-    cfg = GraspSynthConfig(search=GraspSearchConfig(sites=6, rolls=3, keep=3), per_scene=1)
-    for index in (2, 0, 5, 4):
-        result = synthesize_scene(scene_at(pool, 3, index, anny_body), anny_body, cache, cfg)
-        if result.sequences:
-            return result.sequences[0]
-    pytest.fail("no grasp accepted in the fixture's scenes")
-
-
 def test_a_start_of_one_and_a_half_meters_walks_like_a_person(library, anny_body, goal_grasp):
     from goalgrasp.data import resolve_object
     from goalgrasp.synth.mocap_retarget import RetargetResult, retarget_points
