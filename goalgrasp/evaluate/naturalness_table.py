@@ -14,7 +14,8 @@ from typing import Any
 
 from goalgrasp.data.mocap import NATURALNESS_TARGETS
 
-__all__ = ["NATURALNESS_HEADER", "naturalness_line", "naturalness_table", "targets_note"]
+__all__ = ["NATURALNESS_HEADER", "naturalness_line", "naturalness_table", "number_cell",
+           "pair_cell", "targets_note"]
 
 NATURALNESS_HEADER = (
     "| data | motions | stance width walking | stance width at grasp, median (p95) | "
@@ -25,36 +26,38 @@ NATURALNESS_HEADER = (
 _COLUMNS = NATURALNESS_HEADER.count("|") - 1
 
 
-def _num(v: Any, fmt: str, unit: str = "") -> str:
+def number_cell(v: Any, fmt: str = "{:.1f}", unit: str = "") -> str:
+    """A table cell: ``v`` formatted with ``fmt`` and ``unit``, or "-" for None/NaN/inf."""
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "-"
     return fmt.format(v) + unit
 
 
-def _pair(a: Any, b: Any, fmt: str, unit: str) -> str:
+def pair_cell(a: Any, b: Any, fmt: str, unit: str) -> str:
+    """A table cell "a (b)unit", or "-" when both are None."""
     if a is None and b is None:
         return "-"
-    return f"{_num(a, fmt)} ({_num(b, fmt)}){unit}"
+    return f"{number_cell(a, fmt)} ({number_cell(b, fmt)}){unit}"
 
 
 def naturalness_line(label: str, s: dict[str, Any]) -> str:
     """One Markdown row of a :func:`goalgrasp.evaluate.summary.summarise` dict."""
     cells = [
         label, str(s["motions"]),
-        _num(s["stance_width_walk_median_m"], "{:.2f}", " m"),
-        _pair(s["stance_width_grasp_median_m"], s["stance_width_grasp_p95_m"], "{:.2f}", " m"),
-        _num(s["peak_knee_flexion_median_deg"], "{:.0f}", " deg"),
-        _num(s["trunk_lateral_lean_walk_median_deg"], "{:.1f}", " deg"),
-        _pair(s["trunk_lateral_lean_grasp_median_deg"], s["trunk_lateral_lean_grasp_p95_deg"],
+        number_cell(s["stance_width_walk_median_m"], "{:.2f}", " m"),
+        pair_cell(s["stance_width_grasp_median_m"], s["stance_width_grasp_p95_m"], "{:.2f}", " m"),
+        number_cell(s["peak_knee_flexion_median_deg"], "{:.0f}", " deg"),
+        number_cell(s["trunk_lateral_lean_walk_median_deg"], "{:.1f}", " deg"),
+        pair_cell(s["trunk_lateral_lean_grasp_median_deg"], s["trunk_lateral_lean_grasp_p95_deg"],
               "{:.1f}", " deg"),
-        _num(s["trunk_forward_lean_grasp_median_deg"], "{:.1f}", " deg"),
-        _num(s["head_roll_walk_median_deg"], "{:.1f}", " deg"),
-        _pair(s["head_roll_grasp_median_deg"], s["head_roll_grasp_p95_deg"], "{:.1f}", " deg"),
-        _num(s["arm_swing_median_m"], "{:.2f}", " m"),
-        _num(s["alternation_median"], "{:.2f}"),
-        _num(s["alternating_pct"], "{:.0f}", " %"),
-        _num(s["double_support_median"], "{:.2f}"),
-        _num(s["walking_speed_median_m_s"], "{:.2f}", " m/s"),
+        number_cell(s["trunk_forward_lean_grasp_median_deg"], "{:.1f}", " deg"),
+        number_cell(s["head_roll_walk_median_deg"], "{:.1f}", " deg"),
+        pair_cell(s["head_roll_grasp_median_deg"], s["head_roll_grasp_p95_deg"], "{:.1f}", " deg"),
+        number_cell(s["arm_swing_median_m"], "{:.2f}", " m"),
+        number_cell(s["alternation_median"], "{:.2f}"),
+        number_cell(s["alternating_pct"], "{:.0f}", " %"),
+        number_cell(s["double_support_median"], "{:.2f}"),
+        number_cell(s["walking_speed_median_m_s"], "{:.2f}", " m/s"),
     ]
     return "| " + " | ".join(cells) + " |"
 

@@ -25,6 +25,8 @@ import numpy as np
 
 from goalgrasp._atomic import atomic_path
 from goalgrasp.evaluate.naturalness_table import naturalness_table, targets_note
+from goalgrasp.evaluate.naturalness_table import number_cell as _num
+from goalgrasp.evaluate.naturalness_table import pair_cell as _pair
 from goalgrasp.evaluate.summary import band_of, group_rows, summarise, values
 from goalgrasp.evaluate.svg import Series, chart_svg, histogram_svg
 
@@ -112,18 +114,6 @@ def build_summaries(rows: list[dict[str, Any]], bands: tuple[tuple[float, float]
 
 
 # --- Markdown -----------------------------------------------------------------------------------
-def _num(v: Any, fmt: str = "{:.1f}", unit: str = "") -> str:
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
-        return "-"
-    return fmt.format(v) + unit
-
-
-def _pair(a: Any, b: Any, fmt: str, unit: str) -> str:
-    if a is None and b is None:
-        return "-"
-    return f"{_num(a, fmt)} ({_num(b, fmt)}){unit}"
-
-
 _HEADER = ("| data | motions | grasp holds | reached by MNet | foot sliding, median / mean | "
            "ground min, median (worst) | hand penetration, median | head error, median | "
            "steps, median | max vertex speed, median (max) | time / motion |")
