@@ -74,6 +74,19 @@ def one_thread():
     torch.set_num_threads(before)
 
 
+@pytest.fixture(scope="module")
+def isolated_cache(tmp_path_factory):
+    """A private region cache and one thread for a module (``pytestmark =
+    pytest.mark.usefixtures("isolated_cache")``): its tensors are tiny, and with a busy CPU two
+    spinning threads make gradcheck 20x slower."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("GOALGRASP_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
+        yield
+    torch.set_num_threads(threads)
+
+
 def find_chromium() -> str | None:
     """The Chromium the browser tests drive: $GOALGRASP_CHROMIUM or one on the PATH."""
     for name in (os.environ.get("GOALGRASP_CHROMIUM"), "chromium", "chromium-browser",

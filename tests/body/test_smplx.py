@@ -32,16 +32,7 @@ def random_rotations(gen: torch.Generator, shape, scale: float = 0.5) -> torch.T
     return roma.rotvec_to_rotmat(rotvec)
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _isolated(tmp_path_factory):
-    """A private region cache, and one thread: these tensors are tiny, and with a busy CPU
-    two spinning threads make gradcheck 20x slower."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("GOALGRASP_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
-        yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("isolated_cache")
 
 
 @pytest.fixture(scope="module")

@@ -36,15 +36,7 @@ MNET_FRAMES = list(range(31, 64, 4))  # onset 30 .. grasp frame 63, every 4th co
 TABLE_T = np.array([0.5, 0.1, 0.375])
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _isolated(tmp_path_factory):
-    """A private region cache and one thread."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("GOALGRASP_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
-        yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("isolated_cache")
 
 
 @pytest.fixture(scope="module")
