@@ -13,7 +13,11 @@ A grasp is kept only if all hold (thresholds are module constants):
 * no other body vertex is more than 5 mm inside the object or the support;
 * each foot's lowest sole vertex is within 1 cm of the ground;
 * the head looks at the object: orientation error at most 15°;
-* joint limits respected (within 2°).
+* joint limits respected (within 2°);
+* the person stands upright, as people do when they grasp: trunk side lean and head roll at most
+  :data:`LEAN_DEG` and :data:`ROLL_DEG`, ankles at most :data:`STANCE_WIDTH_M` apart across the
+  pelvis (``goalgrasp.metrics.naturalness`` definitions), the left ankle on the left of the
+  right one (legs not crossed).
 
 Failures are rejected and counted by reason (:data:`REASONS`), never kept.
 """
@@ -29,12 +33,14 @@ from scipy.spatial import ConvexHull, QhullError
 from goalgrasp import metrics
 from goalgrasp.body.base import BodyModel
 from goalgrasp.body.limits import joint_limits
+from goalgrasp.metrics.naturalness import head_roll, lateral_axis, trunk_lean
 from goalgrasp.objects.sdf_grid import box_signed_distance
 from goalgrasp.objects.surface import ObjectSurface
 
 __all__ = ["GateResult", "grasp_gate", "hand_span", "min_width", "REASONS",
            "HAND_PENETRATION_MM", "BODY_PENETRATION_MM", "SOLE_TOLERANCE_M", "HEAD_ERROR_DEG",
-           "LIMIT_TOLERANCE_DEG", "OPPOSITION_COS", "HAND_SPAN_M", "HAND_LENGTH_M"]
+           "LIMIT_TOLERANCE_DEG", "OPPOSITION_COS", "HAND_SPAN_M", "HAND_LENGTH_M", "LEAN_DEG",
+           "ROLL_DEG", "STANCE_WIDTH_M"]
 
 HAND_PENETRATION_MM = 3.0
 BODY_PENETRATION_MM = 5.0
@@ -42,6 +48,11 @@ SOLE_TOLERANCE_M = 0.01
 HEAD_ERROR_DEG = 15.0
 LIMIT_TOLERANCE_DEG = 2.0
 OPPOSITION_COS = -0.3
+#: Posture limits: CMU people grasping and walking lean 1-2° sideways, roll the head 2-5° and
+#: stand with the ankles 0.09-0.27 m apart (issue 14's reference); these leave a margin.
+LEAN_DEG = 12.0
+ROLL_DEG = 12.0
+STANCE_WIDTH_M = 0.35
 #: The widest object one adult hand closes around (thumb on one side, fingers on the other),
 #: meters: a chosen value, about 0.58 hand length (a 0.10-0.12 m grasp aperture); the hand
 #: search's wraps take parts up to 9.5 cm thick (``synth.grasp_search``), this leaves a margin
@@ -54,7 +65,8 @@ HAND_LENGTH_M = 0.19
 #: Every rejection reason, in the order the checks run.
 REASONS = ("grasp does not hold", "thumb not opposing", "object wider than the hand",
            "hand penetration", "body penetrates object", "body penetrates support",
-           "soles off the ground", "head not looking", "joint limits")
+           "soles off the ground", "head not looking", "joint limits", "trunk leans sideways",
+           "head tilted sideways", "feet too wide", "legs crossed")
 
 
 @dataclass
@@ -67,7 +79,8 @@ class GateResult:
         metrics: per-grasp figures, each (B,) numpy: hand_penetration_mm, hand_inside_share,
             body_penetration_mm, support_penetration_mm, sole_height_m (worst foot),
             head_error_deg, fingers_in_contact, holds, opposition_cos, object_width_m,
-            hand_span_m, limit_violation_deg.
+            hand_span_m, limit_violation_deg, trunk_lateral_lean_deg, head_roll_deg (absolute),
+            stance_width_m.
         contact: (B, K) bool right-hand vertices within 5 mm of the object.
     """
 
@@ -75,6 +88,24 @@ class GateResult:
     reasons: list[list[str]]
     metrics: dict[str, np.ndarray] = field(default_factory=dict)
     contact: np.ndarray | None = None
+
+
+def _posture(body: BodyModel, joints: torch.Tensor) -> tuple[np.ndarray, ...]:
+    """(B,) each: |trunk side lean| and |head roll| (degrees) and the signed stance width (m;
+    negative: the left ankle on the right of the right one) of posed joints (B, J, 3), by the
+    naturalness figures' definitions."""
+    r = body.roles
+    roles = {"pelvis": r.index("root"), "neck_base": int(r.ids("neck")[0])}
+    for side in ("left", "right"):
+        for role in ("hip", "ankle", "eye"):
+            roles[f"{side}_{role}"] = r.index(role, side)
+    batch = joints.shape[0]
+    # The figures read motions (T >= 2 frames); poses are measured one by one as frames.
+    p = np.concatenate([joints.double().cpu().numpy()] * 2)
+    across = ((p[:batch, roles["left_ankle"]] - p[:batch, roles["right_ankle"]])
+              * lateral_axis(p, roles)[:batch]).sum(-1)
+    return (np.abs(trunk_lean(p, roles)[:batch, 0]), np.abs(head_roll(p, roles)[:batch]),
+            across)
 
 
 def _opposition(hand: torch.Tensor, surface: ObjectSurface, regions) -> np.ndarray:
@@ -149,7 +180,8 @@ def grasp_gate(
     """
     regions = body.regions
     with torch.no_grad():
-        v = body(rotations, translation, shape).vertices
+        posed = body(rotations, translation, shape)
+        v = posed.vertices
         hand = v[:, regions.right_hand]
         pens = [metrics.hand_penetration(h, surface) for h in hand]  # pooled per grasp
         depth = np.array([p.depth_mm for p in pens])
@@ -178,6 +210,7 @@ def grasp_gate(
         head = np.atleast_1d(metrics.head_orientation_error(
             v, look_at.expand(v.shape[0], 3), regions.head_pair))
         violation = joint_limits(body).violation(rotations).amax(dim=(1, 2)).rad2deg()
+        lean, roll, stance = _posture(body, posed.joints)
     n_fingers = np.sum([np.atleast_1d(f) for f in fingers.values()], axis=0)
     width = min_width(surface.vertices)
     span = hand_span(body, shape).double().cpu().numpy()
@@ -192,6 +225,10 @@ def grasp_gate(
         "soles off the ground": sole_worst.numpy() > SOLE_TOLERANCE_M,
         "head not looking": head > HEAD_ERROR_DEG,
         "joint limits": violation.numpy() > LIMIT_TOLERANCE_DEG,
+        "trunk leans sideways": lean > LEAN_DEG,
+        "head tilted sideways": roll > ROLL_DEG,
+        "feet too wide": np.abs(stance) > STANCE_WIDTH_M,
+        "legs crossed": stance < 0.0,
     }
     batch = v.shape[0]
     reasons = [[k for k, bad in checks.items() if bool(bad[i])] for i in range(batch)]
@@ -211,6 +248,9 @@ def grasp_gate(
             "object_width_m": np.full(batch, width),
             "hand_span_m": span,
             "limit_violation_deg": violation.numpy(),
+            "trunk_lateral_lean_deg": lean,
+            "head_roll_deg": roll,
+            "stance_width_m": np.abs(stance),
         },
         contact=np.asarray(mask),
     )

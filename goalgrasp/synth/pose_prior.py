@@ -2,10 +2,11 @@
 
 The prior scores how likely a body pose's *posture* is under retargeted motion capture (CMU
 walks, reaches and bends on Anny; ``benchmarks/fit_pose_prior.py`` builds the shipped file).
-Posture joints (:data:`POSTURE_ROLES`): the spine, neck and head, both clavicles, the free
-(left) shoulder and elbow, both hips and knees. Not in it: the grasping right arm's shoulder,
-elbow and wrist, the fingers, and the root's yaw (the heading is free); the root's tilt enters
-relative to its heading (:func:`root_tilt`).
+Posture joints (:data:`POSTURE_ROLES`): the spine, both clavicles, the free (left) shoulder and
+elbow, both hips and knees. Not in it: the neck and head (they turn to look at the object, which
+the mocap seldom does; the solves keep the head level with their own term), the grasping right
+arm's shoulder, elbow and wrist, the fingers, and the root's yaw (the heading is free); the
+root's tilt enters relative to its heading (:func:`root_tilt`).
 
 Features (:func:`posture_features`): per posture joint its local rotation in the 6D form
 (:func:`goalgrasp.rotations.rotmat_to_6d`), then the root's tilt in the same form: ``D = 6 *
@@ -38,7 +39,7 @@ __all__ = ["SCHEMA", "POSTURE_ROLES", "DEFAULT_PRIOR_PATH", "PosePrior", "postur
 SCHEMA = "goalgrasp.pose_prior/1"
 #: (role, side) of the posture joints, in feature order (side None: centre line).
 POSTURE_ROLES: tuple[tuple[str, str | None], ...] = (
-    ("spine", None), ("neck", None), ("head", None),
+    ("spine", None),
     ("clavicle", "left"), ("clavicle", "right"), ("shoulder", "left"), ("elbow", "left"),
     ("hip", "left"), ("hip", "right"), ("knee", "left"), ("knee", "right"),
 )

@@ -27,6 +27,7 @@ root, translation and joints freely. All grasps of a batch are solved at once (A
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import roma
@@ -50,12 +51,13 @@ class WholeBodyConfig:
     hand: float = 3e5            #: per m^2 of right-hand vertex error
     soles: float = 3e5           #: per m^2 of sole height error (vs. the flat standing foot)
     com: float = 2e3             #: per m^2 of centre of mass outside 5 cm of the feet's centre
-    stance: float = 1e4          #: per m^2 of feet distance beyond 6 cm from the standing one
+    stance: float = 1e5          #: per m^2 of feet distance beyond 4 cm from standing, or crossed
     posture: float = 30.0        #: per rad^2 of head tilt / left-arm abduction vs standing
+    upright: float = 1000.0      #: per sin^2 of trunk side lean (beyond 2 deg), head roll (4 deg)
     head: float = 300.0          #: per (1 - cos) of the head direction error
     limits: float = 3e3          #: per rad^2 beyond the joint limits
     natural: float = 2.0         #: per rad^2 away from the standing pose (scaled per joint)
-    pose_prior: float = 0.1      #: per nat of the mocap pose prior's NLL (synth.pose_prior)
+    pose_prior: float = 0.3      #: per nat of the mocap pose prior's NLL (synth.pose_prior)
     contact: float = 3e5         #: per m^2 of body vertex inside object or support
     clearance: float = 0.004     #: margin kept from the object for non-hand body parts, m
     reach: float = 0.42          #: initial horizontal distance right shoulder -> palm, m
@@ -114,7 +116,7 @@ def _initial_pose(body: BodyModel, target: WholeBodyTarget, cfg: WholeBodyConfig
     batch = target.shape.shape[0]
     heading = torch.atan2(target.approach[:, 1], target.approach[:, 0])
     rot, trans = standing_pose(body, target.shape, torch.zeros(batch, 2, dtype=body.dtype),
-                               heading)
+                               heading, legs="relaxed")
     with torch.no_grad():
         joints = body(rot, trans, target.shape, vertex_ids=torch.zeros(0, dtype=torch.long)
                       ).joints
@@ -177,6 +179,10 @@ def solve_whole_body(
     with torch.no_grad():
         posture0 = limits.angles(base)
     prior = load_default_prior(body) if cfg.pose_prior > 0 else None
+    roles = body.roles
+    upright_ids = torch.tensor([roles.index("hip", "left"), roles.index("hip", "right"),
+                                int(roles.ids("neck")[0]), roles.index("eye", "left"),
+                                roles.index("eye", "right")], device=device)
 
     omega = torch.zeros(batch, body.num_joints, 3, dtype=dtype, device=device, requires_grad=True)
     shift = torch.zeros(batch, 3, dtype=dtype, device=device, requires_grad=True)
@@ -189,7 +195,8 @@ def solve_whole_body(
         rotations[:, 0] = delta[:, 0] @ base[:, 0]             # root: world-axis delta
         rotations[:, 1:] = base[:, 1:] @ delta[:, 1:]          # joints: local delta
         translation = trans0 + shift
-        v = body.pose(rest, rotations, translation).vertices
+        posed = body.pose(rest, rotations, translation)
+        v = posed.vertices
         terms = {}
         terms["hand"] = (v[:, pos["hand"]] - target_hand).square().sum(-1).mean(-1)
         terms["soles"] = (v[:, pos["soles"], 2] - sole_height).square().mean(-1)
@@ -198,11 +205,13 @@ def solve_whole_body(
         com = v[:, pos["com"], :2].mean(1)
         terms["com"] = ((com - feet_centre).norm(dim=-1) - 0.05).clamp(min=0).square()
         apart = (soles[:, :n_right, :2].mean(1) - soles[:, n_right:, :2].mean(1)).norm(dim=-1)
-        terms["stance"] = ((apart - feet_apart).abs() - 0.06).clamp(min=0).square()
+        terms["stance"] = (((apart - feet_apart).abs() - 0.04).clamp(min=0).square()
+                           + _crossing_penalty(posed.joints, upright_ids, soles, n_right))
         hv = v[:, pos["head"]]
         head_dir = torch.nn.functional.normalize(hv[:, 1] - hv[:, 0], dim=-1)
         to_obj = torch.nn.functional.normalize(target.look_at - hv.mean(1), dim=-1)
         terms["head"] = 1.0 - (head_dir * to_obj).sum(-1)
+        terms["upright"] = _upright_penalty(posed.joints, upright_ids)
         terms["limits"] = limits.penalty(rotations)
         terms["natural"] = (omega.square().sum(-1) * natural).sum(-1)
         terms["posture"] = ((limits.angles(rotations) - posture0).square()
@@ -215,7 +224,7 @@ def solve_whole_body(
         if prior is not None:
             terms["pose_prior"] = prior.nll(rotations)
         weights = {"hand": cfg.hand, "soles": cfg.soles, "com": cfg.com, "stance": cfg.stance,
-                   "head": cfg.head,
+                   "head": cfg.head, "upright": cfg.upright,
                    "limits": cfg.limits, "natural": 1.0, "contact": cfg.contact,
                    "posture": cfg.posture, "pose_prior": cfg.pose_prior}
         loss = sum(weights[k] * terms[k] for k in terms)
@@ -239,6 +248,50 @@ def solve_whole_body(
         _, terms, rotations, translation = evaluate()
     return WholeBodyResult(rotations=rotations.detach(), translation=translation.detach(),
                            terms={k: t.detach() for k, t in terms.items()})
+
+
+# Side lean and head roll left free: people stand within 1-2 deg and roll the head 2-5 deg.
+_LEAN_FREE = math.sin(math.radians(2.0))
+_ROLL_FREE = math.sin(math.radians(4.0))
+
+
+def _upright_penalty(joints: torch.Tensor, ids: torch.Tensor) -> torch.Tensor:
+    """(B,) squared sines of the trunk's side lean beyond 2 degrees and of the head roll beyond
+    4 degrees (as ``goalgrasp.metrics.naturalness.trunk_lean`` / ``head_roll`` measure them).
+
+    Args:
+        joints: (B, J, 3) posed joints.
+        ids: (5,) left hip, right hip, neck base, left eye, right eye.
+    """
+    left_hip, right_hip, neck, left_eye, right_eye = joints[:, ids].unbind(1)
+    lateral = left_hip - right_hip
+    lateral = torch.nn.functional.normalize(
+        torch.cat([lateral[:, :2], torch.zeros_like(lateral[:, 2:])], -1), dim=-1)
+    trunk = torch.nn.functional.normalize(neck - 0.5 * (left_hip + right_hip), dim=-1)
+    lean = ((trunk * lateral).sum(-1).abs() - _LEAN_FREE).clamp(min=0)
+    eyes = torch.nn.functional.normalize(left_eye - right_eye, dim=-1)
+    roll = (eyes[:, 2].abs() - _ROLL_FREE).clamp(min=0)
+    return lean.square() + roll.square()
+
+
+_FEET_APART_M = 0.12  # least side-to-side distance of the sole centres: no crossed legs
+
+
+def _crossing_penalty(joints: torch.Tensor, ids: torch.Tensor, soles: torch.Tensor,
+                      n_right: int) -> torch.Tensor:
+    """(B,) squared shortfall (m^2) of the left sole centre's distance to the left of the right
+    one (across the hips) below :data:`_FEET_APART_M`: crossed or touching feet cost.
+
+    Args:
+        joints: (B, J, 3) posed joints; ids: (5,) as for :func:`_upright_penalty`.
+        soles: (B, n, 3) right then left sole vertices (``n_right`` right ones).
+    """
+    left_hip, right_hip = joints[:, ids[0]], joints[:, ids[1]]
+    lateral = left_hip - right_hip
+    lateral = torch.nn.functional.normalize(
+        torch.cat([lateral[:, :2], torch.zeros_like(lateral[:, 2:])], -1), dim=-1)
+    across = ((soles[:, n_right:].mean(1) - soles[:, :n_right].mean(1)) * lateral).sum(-1)
+    return (_FEET_APART_M - across).clamp(min=0).square()
 
 
 def _posture_mask(body: BodyModel) -> torch.Tensor:

@@ -115,3 +115,57 @@ def test_reasons_are_listed(anny_body, stood):
     result = _gate(anny_body, stood, _box(stood[3]["index"], (0.2, 0.2, 0.2)))
     assert result.reasons[0] and all(r in REASONS for r in result.reasons[0])
     assert result.reasons[0] == sorted(result.reasons[0], key=REASONS.index)  # in check order
+
+
+def _bend(body, rot, trans, shape, turns: dict[int, float]) -> torch.Tensor:
+    """``rot`` with each joint ``j`` of ``turns`` turned by ``turns[j]`` degrees about the
+    world's +x axis, the facing direction of a standing pose at heading 0 (a sideways bend;
+    positive: its children swing to the body's left, +y)."""
+    import roma
+
+    with torch.no_grad():
+        glob = body(rot, trans, shape).global_rotations
+    out = rot.clone()
+    for j, degrees in turns.items():
+        turn = roma.rotvec_to_rotmat(torch.tensor([math.radians(degrees), 0.0, 0.0]))
+        parent = glob[:, int(body.parents[j])]
+        out[:, j] = parent.transpose(-1, -2) @ turn.to(rot.dtype) @ parent @ rot[:, j]
+    return out
+
+
+def test_posture_checks_refuse_side_lean_head_roll_and_wide_feet(anny_body, stood):
+    """The A-pose legs (ankles 0.39 m apart) are too wide; relaxed legs are not; a spine bent
+    sideways, a head rolled sideways and crossed legs are refused with their reasons."""
+    shape = stood[2]
+    mesh = _box(stood[3]["index"] + np.array([0.0, -0.3, 0.0]), (0.05, 0.05, 0.05))
+    surface = ObjectSurface(mesh.vertices, mesh.faces, n_samples=512)
+    far, size = torch.tensor([5.0, 5.0, -1.0]), torch.full((3,), 0.1)
+    centre = torch.tensor(np.array(mesh.centroid), dtype=torch.float32)
+
+    def gate(rot, trans):
+        return grasp_gate(anny_body, rot, trans, shape, surface, far, size, centre)
+
+    apose = gate(*standing_pose(anny_body, shape))
+    assert apose.metrics["stance_width_m"][0] > 0.35 and "feet too wide" in apose.reasons[0]
+    rot, trans = standing_pose(anny_body, shape, legs="relaxed")
+    relaxed = gate(rot, trans)
+    assert relaxed.metrics["stance_width_m"][0] < 0.3
+    assert relaxed.metrics["trunk_lateral_lean_deg"][0] < 2.0
+    assert relaxed.metrics["head_roll_deg"][0] < 2.0
+    assert not {"feet too wide", "trunk leans sideways", "head tilted sideways"} & set(
+        relaxed.reasons[0])
+    roles = anny_body.roles
+    spine = roles.ids("spine").tolist()
+    bent = gate(_bend(anny_body, rot, trans, shape, {j: 25.0 / len(spine) for j in spine}),
+                trans)
+    assert bent.metrics["trunk_lateral_lean_deg"][0] > 12.0
+    assert "trunk leans sideways" in bent.reasons[0]
+    rolled = gate(_bend(anny_body, rot, trans, shape, {roles.index("head"): 20.0}), trans)
+    assert rolled.metrics["head_roll_deg"][0] > 12.0
+    assert "head tilted sideways" in rolled.reasons[0]
+    assert "trunk leans sideways" not in rolled.reasons[0]
+    crossed = gate(_bend(anny_body, rot, trans, shape, {roles.index("hip", "left"): -16.0,
+                                                        roles.index("hip", "right"): 16.0}),
+                   trans)
+    assert "legs crossed" in crossed.reasons[0]
+    assert "legs crossed" not in relaxed.reasons[0]
