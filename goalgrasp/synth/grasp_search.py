@@ -67,6 +67,14 @@ class GraspSearchConfig:
     contact: float = 0.004       #: a segment within this of the surface is in contact, m
     keep: int = 8                #: grasps returned
     min_separation: float = 0.02  #: kept grasps' palm centres at least this far apart, m
+    #: a grasp is kept only if its thumb opposes a finger: the lowest cosine between the
+    #: thumb's contact normal and a touching finger's at most this (the corpus gate asks for
+    #: -0.3, ``synth.gate.OPPOSITION_COS``; a margin for the whole-body solve's small shifts)
+    opposition_cos: float = -0.35
+    #: thumb seeds tried for wraps and handle grasps: (carpometacarpal flexion, palmar
+    #: abduction) added to the reference thumb, radians; the abducted seeds swing the thumb out
+    #: of the palm so that it closes round the far side of the object, opposite the fingers
+    thumb_seeds: tuple[tuple[float, float], ...] = ((0.1, 0.05), (0.0, 0.5), (0.4, 0.5))
 
 
 @dataclass
@@ -113,6 +121,25 @@ def _thickness(sdf: PosedSurfaces, points: torch.Tensor, normals: torch.Tensor) 
     return steps[first_out]
 
 
+def _cross_width(sdf: PosedSurfaces, points: torch.Tensor, normals: torch.Tensor) -> torch.Tensor:
+    """(N,) the object's width across each normal, horizontally, meters (<= 0.4): from 1.5 cm
+    under the surface, the distance to where the object is left on either side along
+    ``up x normal``. A side palm site with a small width (the narrow side of a cereal box) is a
+    wrap: the fingers curl round one edge, the thumb round the other, onto opposite faces."""
+    up = torch.tensor([0.0, 0.0, 1.0], dtype=points.dtype).expand_as(normals)
+    across = torch.linalg.cross(up, normals)
+    across = across / across.norm(dim=-1, keepdim=True).clamp(min=1e-9)
+    start = points - normals * 0.015
+    steps = torch.linspace(0.0, 0.2, 80, dtype=points.dtype)
+    width = torch.zeros(len(points), dtype=points.dtype)
+    for sign in (1.0, -1.0):
+        probes = start[:, None] + sign * across[:, None] * steps[None, :, None]
+        inside = sdf(probes) < 0
+        inside[:, -1] = False
+        width = width + steps[(~inside).float().argmax(dim=1)]
+    return width
+
+
 def _natural_frames(normal: torch.Tensor, approach: torch.Tensor, rolls: int) -> torch.Tensor:
     """(N*R, 3, 3) palm frames [d, p, l] with p = -normal, rolled as people hold things.
 
@@ -141,13 +168,19 @@ def _natural_frames(normal: torch.Tensor, approach: torch.Tensor, rolls: int) ->
     return frames.reshape(-1, 3, 3)
 
 
-def _preshape(kind: str, count: int, dtype) -> tuple[torch.Tensor, torch.Tensor]:
+def _preshape(kind: str, count: int, dtype, seeds) -> tuple[torch.Tensor, torch.Tensor,
+                                                               torch.Tensor]:
+    """Pre-shape of ``count`` candidates: flexion (count, 5, 3), thumb opposition (count,) and
+    palmar abduction (count,), radians. Wraps and handle grasps: candidate ``i`` takes thumb
+    seed ``i % len(seeds)``."""
     flex = torch.zeros((count, 5, 3), dtype=dtype)
     if kind == "pinch":
         flex[:, 1:3] = torch.tensor([0.35, 0.3, 0.15], dtype=dtype)
         flex[:, 3:5] = torch.tensor([1.3, 1.5, 1.0], dtype=dtype)  # ring and little tucked
-        return flex, torch.full((count,), 0.6, dtype=dtype)
-    return flex, torch.full((count,), 0.1, dtype=dtype)
+        return flex, torch.full((count,), 0.6, dtype=dtype), torch.full((count,), 0.3,
+                                                                         dtype=dtype)
+    seed = torch.tensor(seeds, dtype=dtype)[torch.arange(count) % len(seeds)]
+    return flex, seed[:, 0], seed[:, 1]
 
 
 def _segment_min(sd: torch.Tensor, hand: RightHand) -> torch.Tensor:
@@ -157,7 +190,7 @@ def _segment_min(sd: torch.Tensor, hand: RightHand) -> torch.Tensor:
         for f in FINGERS], dim=1)
 
 
-def _close_fingers(hand, sdf, support, root, trans, flex, opposition, cfg):
+def _close_fingers(hand, sdf, support, root, trans, flex, thumb, cfg):
     """Flex each finger joint by joint until contact or its joint limit; the new angles."""
     active = torch.ones_like(flex, dtype=torch.bool)
     limit = hand.flex_max.to(flex.dtype)
@@ -167,7 +200,7 @@ def _close_fingers(hand, sdf, support, root, trans, flex, opposition, cfg):
         if not bool(active.any()):
             break
         trial = torch.minimum(flex + cfg.step * active, limit)
-        rot = hand.finger_rotations(trial, opposition)
+        rot = hand.finger_rotations(trial, *thumb)
         rot[:, 0] = root
         with torch.no_grad():
             v = hand.hand_vertices(rot, trans)
@@ -236,8 +269,15 @@ def search_hand_grasps(
     hull_depth = (offsets[None] - pts @ normals.T).min(dim=1).values
     reachable = (side | upward) & (hull_depth < 0.012)
     has_hole = placed.to_trimesh().euler_number < 2  # genus >= 1: a handle loop
+    # Deep parts held across their narrow side (a box by its edge face): a side wrap.
+    across = (thick > 0.095) & (nrm[:, 2].abs() < 0.7)
+    if bool((reachable & across).any()):
+        width = torch.full_like(thick, 1.0)
+        width[across] = _cross_width(sdf, pts[across], nrm[across])
+        across = across & (width >= 0.015) & (width <= 0.085)
     kinds = {
-        "wrap": reachable & (thick >= 0.015) & (thick <= 0.095) & ~(has_hole & (thick < 0.03)),
+        "wrap": reachable & (((thick >= 0.015) & (thick <= 0.095) & ~(has_hole & (thick < 0.03)))
+                             | across),
         "handle": reachable & (thick < 0.03) & has_hole,
         "pinch": reachable & ((thick < 0.03) | (longest < 0.08)) & (thick <= 0.06),
     }
@@ -272,9 +312,9 @@ def search_hand_grasps(
     return kept
 
 
-def _pinch_point(hand: RightHand, flex: torch.Tensor, opposition: torch.Tensor):
+def _pinch_point(hand: RightHand, flex: torch.Tensor, thumb: tuple[torch.Tensor, torch.Tensor]):
     """Pre-shaped thumb and index pads in the reference hand: midpoint (3,), unit axis (3,)."""
-    rot = hand.finger_rotations(flex[:1], opposition[:1])
+    rot = hand.finger_rotations(flex[:1], thumb[0][:1], thumb[1][:1])
     with torch.no_grad():
         v = hand.hand_vertices(rot, torch.zeros(1, 3, dtype=flex.dtype))[0]
     thumb, index = v[hand.tip_ids["thumb"]].mean(0), v[hand.tip_ids["index"]].mean(0)
@@ -283,13 +323,17 @@ def _pinch_point(hand: RightHand, flex: torch.Tensor, opposition: torch.Tensor):
 
 
 def _search_kind(hand, sdf, support, kind, frames, normal, point, depth, approach, cfg):
+    if kind != "pinch":  # every site with each thumb seed
+        seeds = len(cfg.thumb_seeds)
+        frames, normal, point, depth = (x.repeat_interleave(seeds, 0)
+                                        for x in (frames, normal, point, depth))
     count = len(frames)
     dtype = frames.dtype
-    flex, opposition = _preshape(kind, count, dtype)
+    flex, opposition, abduction = _preshape(kind, count, dtype, cfg.thumb_seeds)
     if kind == "pinch":
         # Thumb and index pads on either side of the part: the pad axis along the normal, the
         # pinch point in the middle of the part, the hand rolled about the normal.
-        mid, axis = _pinch_point(hand, flex, opposition)
+        mid, axis = _pinch_point(hand, flex, (opposition, abduction))
         rolls = cfg.rolls
         angles = torch.arange(count, dtype=dtype) % rolls * (2 * math.pi / rolls)
         root = roma.rotvec_to_rotmat(normal * angles[:, None]) @ rotation_between(axis, -normal)
@@ -303,15 +347,16 @@ def _search_kind(hand, sdf, support, kind, frames, normal, point, depth, approac
     # The thumb not pointing down; a pinching hand's wrist on the body's side.
     thumb_ok = frames[:, 2, 2] > -0.3
     keep = thumb_ok & (wrist_side > -0.01) if kind == "pinch" else thumb_ok
-    frames, normal, centre, flex, opposition = (x[keep] for x in (frames, normal, centre, flex,
-                                                                  opposition))
+    frames, normal, centre, flex, opposition, abduction = (
+        x[keep] for x in (frames, normal, centre, flex, opposition, abduction))
+    thumb = (opposition, abduction)
     count = len(frames)
     if count == 0:
         return []
     # Back off along the normal until the pre-shaped hand is clear of the object.
     for _ in range(8):
         root, trans = hand.placement(frames, centre)
-        rot = hand.finger_rotations(flex, opposition)
+        rot = hand.finger_rotations(flex, *thumb)
         rot[:, 0] = root
         with torch.no_grad():
             v = hand.hand_vertices(rot, trans)
@@ -321,13 +366,13 @@ def _search_kind(hand, sdf, support, kind, frames, normal, point, depth, approac
         centre = centre + normal * (deep[:, None] + 0.001 * (deep[:, None] > 0))
     root, trans = hand.placement(frames, centre)
     with torch.no_grad():
-        rot = hand.finger_rotations(flex, opposition)
+        rot = hand.finger_rotations(flex, *thumb)
         rot[:, 0] = root
         v = hand.hand_vertices(rot, trans)
     clear = (box_signed_distance(v, *support).min(dim=1).values > 0.002) & (
         sdf(v).min(dim=1).values > -0.0005)
-    flex = _close_fingers(hand, sdf, support, root, trans, flex, opposition, cfg)
-    rot = hand.finger_rotations(flex, opposition)
+    flex = _close_fingers(hand, sdf, support, root, trans, flex, thumb, cfg)
+    rot = hand.finger_rotations(flex, *thumb)
     rot[:, 0] = root
     with torch.no_grad():
         v = hand.hand_vertices(rot, trans)
@@ -345,6 +390,9 @@ def _search_kind(hand, sdf, support, kind, frames, normal, point, depth, approac
     others = (normals[:, 1:] * touching[:, 1:, None]).sum(1)
     n_others = touching[:, 1:].sum(1)
     opposition_score = -(normals[:, 0] * others).sum(-1) / n_others.clamp(min=1)
+    # As the corpus gate judges it: the most opposed thumb-finger pair of contact normals.
+    pair_cos = torch.where(touching[:, 1:], (normals[:, :1] * normals[:, 1:]).sum(-1), 1.0)
+    opposed = pair_cos.min(dim=1).values
     total = (normals * touching[..., None]).sum(1).norm(dim=-1) / touching.sum(1).clamp(min=1)
     palm = (sd[:, hand.palmar_ids] < 0.01).float().mean(1)
     score = (n_others.clamp(max=4).to(dtype) + 2.0 * touching[:, 0] + 2.0 * opposition_score
@@ -355,7 +403,7 @@ def _search_kind(hand, sdf, support, kind, frames, normal, point, depth, approac
     side = normal[:, 2].abs() < 0.7
     prefer = torch.cos(_site_azimuth(normal, approach) - math.radians(75.0))
     score = score + side * (0.5 + prefer)
-    ok = clear & touching[:, 0] & (n_others >= 2)
+    ok = clear & touching[:, 0] & (n_others >= 2) & (opposed <= cfg.opposition_cos)
     out = []
     for i in torch.nonzero(ok)[:, 0].tolist():
         out.append(HandGrasp(

@@ -84,14 +84,17 @@ class RightHand:
         #: (5, 3) largest added flexion of each finger joint before its limit, radians.
         self.flex_max = (self.limits.upper[grid, 0] - self.base_angles[grid, 0]).clamp(min=0)
 
-    def finger_rotations(self, flex: torch.Tensor, opposition: torch.Tensor) -> torch.Tensor:
+    def finger_rotations(self, flex: torch.Tensor, opposition: torch.Tensor,
+                         abduction: torch.Tensor | None = None) -> torch.Tensor:
         """(C, J, 3, 3) identity rotations except the fingers.
 
         Args:
             flex: (C, 5, 3) flexion (radians) added to each finger joint's reference flexion,
                 proximal first; clamped to the joint limits.
-            opposition: (C,) thumb opposition, radians: carpometacarpal flexion, with half as
-                much palmar abduction.
+            opposition: (C,) thumb opposition, radians: carpometacarpal flexion (across the
+                palm), with half as much palmar abduction unless ``abduction`` is given.
+            abduction: (C,) thumb palmar abduction (out of the palm, towards what it holds)
+                added to the reference pose's, radians; None: ``0.5 * opposition``.
         """
         batch = flex.shape[0]
         grid = self.finger_joint_ids.view(5, 3)
@@ -99,7 +102,8 @@ class RightHand:
         angles[:, grid, 0] = angles[:, grid, 0] + flex
         thumb = grid[0, 0]
         angles[:, thumb, 0] = angles[:, thumb, 0] + opposition
-        angles[:, thumb, 1] = angles[:, thumb, 1] + 0.5 * opposition
+        angles[:, thumb, 1] = angles[:, thumb, 1] + (
+            0.5 * opposition if abduction is None else abduction)
         lower, upper = self.limits.lower.to(flex.dtype), self.limits.upper.to(flex.dtype)
         angles = torch.maximum(torch.minimum(angles, upper), lower)
         local = self.limits.from_angles(angles)
