@@ -6,10 +6,11 @@ Procedure (batched over all candidates of one object):
    thickness, marched along the inward normal to where the object is left.
 2. **Grasp types from size** (a person's choice): a *wrap* (palm on the surface, fingers
    around) where the local thickness is 1.5 to 9.5 cm (a bottle or mug body, a neck, a tool's
-   shaft); a *handle* grasp, a wrap around a thin part (< 3 cm) of an object with a loop
-   (genus >= 1, e.g. a mug handle); a *pinch* (thumb and index pads on either side of a part
-   at most 6 cm thick, ring and little fingers tucked) on small objects (longest side < 8 cm)
-   or thin parts.
+   shaft), or where a deeper part is that wide across the normal, horizontally (a box held by
+   its narrow side: fingers round one edge, thumb round the other); a *handle* grasp, a wrap
+   around a thin part (< 3 cm) of an object with a loop (genus >= 1, e.g. a mug handle); a
+   *pinch* (thumb and index pads on either side of a part at most 6 cm thick, ring and
+   little fingers tucked) on small objects (longest side < 8 cm) or thin parts.
 3. **Reachable placements.** A sample is a palm site when its normal points where a right hand
    comes from (seen from the body, between 30° left of straight back at the body and 120° to
    its right; a right hand takes a bottle on its right-hand side, palm facing left) or up
@@ -20,14 +21,18 @@ Procedure (batched over all candidates of one object):
    palm frame is put on each as people hold things: for side grasps the thumb up (as one holds
    a bottle), rolled by up to 30°; from above the fingers along the approach direction, the
    hand turned by up to 60°.
-4. **Pre-shape and clearance.** Open hand (wrap, handle) or a pinch pre-shape with ring and
-   little fingers tucked; the hand is backed off along the normal until it does not penetrate.
+4. **Pre-shape and clearance.** Open hand (wrap, handle), each placement tried with a few thumb
+   seeds (the thumb abducted out of the palm, so that it closes round the far side of the
+   object), or a pinch pre-shape with ring and little fingers tucked; the hand is backed off
+   along the normal until it does not penetrate.
 5. **Closing joint by joint** (as GraspIt's auto-grasp): all joints of each finger flex in small
    steps; when a segment would penetrate, it and the joints before it stop, the joints after it
    go on, until every joint stopped or reached its limit.
 6. **Scoring.** Fingers in contact (thumb required), thumb opposition (its contact normal
    against the others'), penetration, palm contact for wraps, and a stability proxy (how well
-   the contact normals cancel). The best few, spread apart, are kept.
+   the contact normals cancel). Only grasps whose thumb opposes a finger (the lowest
+   thumb-finger contact-normal cosine, as the corpus gate measures it) are kept; the best few,
+   spread apart.
 """
 
 from __future__ import annotations
