@@ -1,7 +1,8 @@
 """Real walks for the approach: CMU walks retargeted onto the sequence's body, laid on its path.
 
 :class:`WalkLibrary` reads the CMU walks (Daz-friendly BVH, ``index.json``), leaving out the
-held-out subjects :data:`HELD_OUT_SUBJECTS` and the clips in :data:`EXCLUDED_CLIPS`, and retargets
+held-out subjects :data:`HELD_OUT_SUBJECTS`, the clips in :data:`EXCLUDED_CLIPS` and the slow,
+uneven-ground and exaggerated walks, and retargets
 a clip onto a body shape on first use (:func:`goalgrasp.synth.mocap_retarget.retarget_clip`,
 cached per clip and shape). A :class:`WalkCycle` is one retargeted clip's footprints (one per
 contact run, in order of landing), contact timing and anatomical joint angles.
@@ -18,9 +19,9 @@ contact run, in order of landing), contact timing and anatomical joint angles.
    footprint is the goal footprint of its foot; n is the step count whose stretch is nearest 1;
    a closing step puts the other foot on its goal footprint; from :data:`MIN_TWO_STEPS` of
    travel n >= 2, so at least one footprint between the two stances is the clip's;
-3. the timing is the clip's (each lift-off and landing), the first step 30 % slower (from rest)
-   and the last two 10 % and 25 % slower (stopping); a clip too short for the walk is extended
-   by repeating its last stride.
+3. the timing is the clip's (each lift-off and landing; the first step from rest
+   :data:`SLOW_START` times, the closing step :data:`SLOW_CLOSE` times its clip time); a clip
+   too short for the walk is extended by repeating its last stride.
 
 The plan (:func:`goalgrasp.synth.walk_plan.plan_motion` with ``steps``) turns these into foot
 paths; :func:`gait_track` gives the clip's joint angles and pelvis height on the plan's frames
@@ -52,7 +53,12 @@ EXCLUDED_CLIPS = ("07_12",)
 MIN_TWO_STEPS = 0.8
 """Meters the feet travel from which the walk takes two clip steps before the closing step
 (one footprint from the clip between the start and goal stances)."""
-_SKIP_WORDS = ("uneven", "exaggerated")   # not a level everyday walk
+SLOW_START, SLOW_CLOSE = 1.0, 1.1
+"""Time stretch of the first step from standing and of the closing step (the clip's own
+timing elsewhere; larger stretches made the 2-3 m walks slower than people walk)."""
+# Not a level everyday walk; the slow CMU walks (07_04, 07_05, 08_04, 08_11) stoop with bent
+# knees, and on short starts their shuffles crouched: every start walks an everyday-pace clip.
+_SKIP_WORDS = ("uneven", "exaggerated", "slow")
 
 
 def default_walk_folder() -> Path:
@@ -96,8 +102,6 @@ class WalkLibrary:
             if "walk" in e["description"] and int(e["subject"]) not in HELD_OUT_SUBJECTS
             and e["clip"] not in EXCLUDED_CLIPS
             and not any(w in e["description"] for w in _SKIP_WORDS)))
-        self.slow = tuple(e["clip"] for e in entries if e["clip"] in self.clips
-                          and "slow" in e["description"])
         self._cache: dict[tuple[str, bytes], WalkCycle] = {}
 
     def cycle(self, clip_id: str, shape: torch.Tensor) -> WalkCycle:
@@ -116,12 +120,9 @@ class WalkLibrary:
             self._cache[key] = _cycle(self.body, res, clip_id)
         return self._cache[key]
 
-    def choose(self, distance: float, rng: np.random.Generator) -> str:
-        """A clip id for a walk of ``distance`` m: a slow walk for short starts (< 1.2 m), a
-        walk at an everyday pace otherwise."""
-        normal = tuple(c for c in self.clips if c not in self.slow)
-        pool = self.slow if distance < 1.2 and self.slow else (normal or self.clips)
-        return pool[int(rng.integers(len(pool)))]
+    def choose(self, rng: np.random.Generator) -> str:
+        """A clip id, uniformly (every clip of the library walks at an everyday pace)."""
+        return self.clips[int(rng.integers(len(self.clips)))]
 
 
 def _cycle(body: BodyModel, res, clip_id: str) -> WalkCycle:
@@ -251,9 +252,8 @@ def walk_steps(cycle: WalkCycle, start_feet: np.ndarray, goal_feet: np.ndarray,
         events += [off, _extended(runs, i + j)[1]]
     clip_knots = np.maximum.accumulate(np.asarray(events, float))
     slow = np.ones(len(clip_knots))
-    slow[:2] = 1.3
-    slow[-4:-2] = 1.1
-    slow[-2:] = 1.25
+    slow[:2] = SLOW_START
+    slow[-2:] = SLOW_CLOSE
     gaps = np.maximum(np.diff(clip_knots) / cycle.fps, 1.0 / cycle.fps)
     plan_knots = start_delay + np.concatenate([[0.0], np.cumsum(gaps * slow[1:])])
     lift_offs = [float(t) for t in plan_knots[0::2]]

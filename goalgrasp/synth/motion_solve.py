@@ -46,7 +46,8 @@ class MotionSolveConfig:
     iterations: int = 120
     lr: float = 0.02
     feet: float = 2e4          #: per m^2 of planted sole vertex error (swing: x swing_share)
-    swing_share: float = 0.2
+    swing_share: float = 0.1
+    swing_edge: float = 0.2    #: share of the swing at each end weighted up to a stance foot
     ground: float = 2e4        #: per m^2 of sole vertex below the ground
     root_xy: float = 300.0     #: per m^2 off the planned pelvis path
     root_z: float = 30.0
@@ -253,7 +254,9 @@ def solve_motion(
         shift = torch.cat([as_t(plan.foot_xy[f]), as_t(plan.foot_lift[f])[:, None]], dim=1)
         sole_targets.append(placed + shift[:, None])
     stance = as_t(plan.stance)                                         # (2, T)
-    foot_w = stance + cfg.swing_share * (1 - stance)
+    # Swing: held loosely mid-swing, firmly at lift-off and landing (where a slip is counted).
+    edge = as_t(np.clip(1 - np.minimum(plan.swing, 1 - plan.swing) / cfg.swing_edge, 0, 1))
+    foot_w = stance + (1 - stance) * (cfg.swing_share + (1 - cfg.swing_share) * edge)
 
     wrist = roles.index("wrist", "right")
     with torch.no_grad():

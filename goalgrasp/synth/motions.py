@@ -52,7 +52,7 @@ class MotionConfig:
     ground_low: float = -0.01                    #: lowest vertex never below, m
     ground_high: float = 0.02                    #: ... nor above while standing, m
     max_speed: float = 8.0                       #: m/s, no vertex faster (no jumps)
-    mocap_walks: bool = False     #: walk with real CMU steps (goalgrasp.synth.mocap_walks)
+    mocap_walks: bool = True      #: walk with real CMU steps (goalgrasp.synth.mocap_walks)
     walk_folder: str | None = None               #: the cmu_bvh folder; None: ../shared
 
 
@@ -152,7 +152,7 @@ def synthesize_motion(
     goal_trans = torch.as_tensor(goal.translation[g:g + 1], dtype=dtype)
     start_rot, start_trans = standing_pose(
         body, shape, torch.as_tensor(start.position, dtype=dtype)[None],
-        torch.tensor([start.heading], dtype=dtype))
+        torch.tensor([start.heading], dtype=dtype), legs="relaxed")
     regions = body.regions
     soles = [regions.left_sole, regions.right_sole]
     ids = torch.cat(soles).sort().values
@@ -168,7 +168,7 @@ def synthesize_motion(
     steps = None
     library = _library(body, cfg.walk_folder) if cfg.mocap_walks else None
     if library is not None:
-        cycle = library.cycle(library.choose(start.distance, rng), shape[0])
+        cycle = library.cycle(library.choose(rng), shape[0])
         steps = walk_steps(cycle, start_feet, goal_feet, rng,
                            float(rng.uniform(*cfg.plan.start_delay)))
     plan = plan_motion(start_feet, goal_feet, start_trans[0].double().numpy(),

@@ -8,11 +8,13 @@ from the gait and reaching literature:
   (Grieve & Gear 1966; Perry, *Gait Analysis*, 1992); each step's swing takes about 80 % of
   the step time (double support ~20 % of it); the first step from standing and the last two
   (deceleration, then a closing step) are slower.
-* **Swing foot**: rises on a smooth arch (peak sole lift a few cm) while it travels on a
-  smoothstep path (peak speed 1.5x its mean, 4-5 m/s at a normal step); stance feet stay
+* **Swing foot**: rises on a smooth arch (peak sole lift a few cm, never under a few mm) while
+  it travels on a smoothstep path over the middle 80 % of the swing (peak speed 1.9x its mean;
+  rising and landing in place: no slip at the ground); stance feet stay
   exactly where they landed (no sliding by construction).
 * **Pelvis**: through the midpoint of the feet at each footfall, lowest there and highest at
-  mid-stance (vertical range a few cm), settling into the goal pose's pelvis.
+  mid-stance (vertical range a few cm), over the goal pose's pelvis shortly after the last
+  footfall (its height settling until the grasp).
 * **Reach** (Jeannerod 1984; Marteniuk et al. 1990): the wrist travels on a bell-shaped speed
   profile peaking at about 40 % of the movement, overlapping the last steps; the hand opens
   to its peak aperture at about 65 % of the reach, then closes onto the grasp.
@@ -44,8 +46,11 @@ class PlanConfig:
     swing_share: float = 0.8                         #: swing time / step time
     start_delay: tuple[float, float] = (0.25, 0.5)   #: standing still before the first step, s
     settle: tuple[float, float] = (0.25, 0.4)        #: last footfall -> grasp, s
+    arrive: float = 0.3                              #: last footfall -> pelvis on the goal, s
     reach_time: tuple[float, float] = (0.9, 1.2)     #: reach duration, s (plus 0.25 s per m)
     lift: float = 0.06                               #: peak sole lift at a full step, m
+    clearance: float = 0.004                         #: a swinging sole is never lower, m
+    pivot: float = 0.1                               #: swing share at each end without travel
     bob: float = 0.008                               #: pelvis vertical half-range at a full step
     # 0.55 in the world frame: the body's own deceleration moves the peak measured relative
     # to the pelvis earlier, into the human 0.3-0.4 (docs/corpus.md; 0.4 made the corpus
@@ -274,12 +279,16 @@ def plan_motion(
         prev_xy, prev_yaw = foot_xy[foot, -1].copy(), foot_yaw[foot, -1]
         during = (time >= t_off) & (time < t_on)
         u = (time[during] - t_off) / (t_on - t_off)
-        m = (u * u * (3 - 2 * u))[:, None]    # smoothstep: swing speed peaks at 1.5x its mean
+        # The foot rises (pivoting on its toes) before it travels and lands (on its heel) after:
+        # a smoothstep over the middle of the swing (peak speed 1.5 / (1 - 2 pivot) x its mean),
+        # no horizontal slip at the ground.
+        m = np.clip((u - cfg.pivot) / (1 - 2 * cfg.pivot), 0, 1)
+        m = (m * m * (3 - 2 * m))[:, None]
         foot_xy[foot, during] = (1 - m) * prev_xy + m * target[:2]
         foot_yaw[foot, during] = prev_yaw + m[:, 0] * _wrap(target[2] - prev_yaw)
         dist_f = float(np.linalg.norm(target[:2] - prev_xy))
-        lift[foot, during] = cfg.lift * min(1.0, 0.3 + dist_f / (2 * step_nominal)) * np.sin(
-            np.pi * u) ** 0.7  # lifts off and lands steeply: no skimming
+        lift[foot, during] = cfg.clearance + cfg.lift * min(1.0, 0.3 + dist_f / (
+            2 * step_nominal)) * np.sin(np.pi * u) ** 0.7  # lifts off and lands steeply
         swing[foot, during] = u
         f_from[foot, during] = counts[foot] - 1
         f_to[foot, during] = counts[foot]
@@ -300,9 +309,13 @@ def plan_motion(
         key_t.append(t_on)
         key_xy.append(mid)
         key_yaw.append(yaw_here)
-    key_t.append(end)
-    key_xy.append(goal_root[:2])
-    key_yaw.append(goal_yaw)
+    # The pelvis is over the goal stance shortly after the last footfall (the walk stops
+    # there; the reach may go on) and stays.
+    arrive = min(end, (landings[-1] if landings else 0.0) + cfg.arrive)
+    for t_key in (arrive, end):
+        key_t.append(t_key)
+        key_xy.append(goal_root[:2])
+        key_yaw.append(goal_yaw)
     key_t = np.asarray(key_t)
     keep = np.concatenate([[True], np.diff(key_t) > 1e-3])
     key_t, key_xy = key_t[keep], np.asarray(key_xy)[keep]

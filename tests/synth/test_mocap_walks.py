@@ -5,8 +5,9 @@ drive the approach. A 1.5 m start walks at least two alternating steps with the 
 hand apart (stance width while walking, from the first landing to the last walking step's,
 before the closing step onto the goal stance, < 0.25 m), bends the knees like a person
 (smallest knee angle < 150 deg), keeps the feet planted (sliding <= 2 %) and is the same for
-the same seed. The tests skip without ../shared/data; the corpus then walks with the hand-made
-gait plan and warns (the last test).
+the same seed; the corpus default (real walks, relaxed standing start) walks at least two
+alternating steps from 2 m, planted. The tests skip without ../shared/data; the corpus then
+walks with the hand-made gait plan and warns (the last test, which runs without it).
 """
 
 from __future__ import annotations
@@ -46,7 +47,8 @@ def _feet(x: float, y: float = 0.0, yaw: float = 0.0) -> np.ndarray:
 
 
 def test_library_leaves_out_the_held_out_subjects_and_broken_clips(library):
-    assert library.clips and library.slow
+    assert library.clips
+    assert not {"07_04", "07_05", "08_04", "08_11", "03_01"} & set(library.clips)  # slow, uneven
     subjects = {int(c.split("_")[0]) for c in library.clips}
     assert not subjects & set(HELD_OUT_SUBJECTS)
     assert not set(library.clips) & set(EXCLUDED_CLIPS)
@@ -107,8 +109,45 @@ def test_a_start_of_one_and_a_half_meters_walks_like_a_person(library, anny_body
     assert float(np.median(nat.stance_width(p, roles)[span][walking])) < 0.25
 
 
-def test_without_the_data_the_corpus_keeps_the_hand_made_gait(anny_body, tmp_path):
-    from goalgrasp.synth.motions import _library
+def test_without_the_data_the_corpus_keeps_the_hand_made_gait(anny_body, goal_grasp, tmp_path):
+    from goalgrasp.data import resolve_object
+    from goalgrasp.synth.motions import MotionConfig, _library, sample_start, synthesize_motion
 
     with pytest.warns(UserWarning, match="hand-made gait"):
         assert _library(anny_body, str(tmp_path)) is None
+    cfg = MotionConfig(walk_folder=str(tmp_path))          # the default: real walks wanted
+    start = sample_start(goal_grasp, np.random.default_rng(3), distance=1.5)
+    res = synthesize_motion(anny_body, goal_grasp, start, resolve_object(goal_grasp),
+                            np.random.default_rng(5), cfg)
+    assert res.passed, res.reasons
+    assert res.sequence.meta["plan"]["walk_clip"] == "" and res.metrics["steps"] >= 2
+
+
+def test_the_corpus_default_walks_two_real_steps_from_two_meters(library, anny_body, goal_grasp):
+    """The default corpus settings walk real steps from a relaxed standing start: from 2 m at
+    least two alternating steps, the feet planted (sliding <= 2 %, the paper's definition)."""
+    from goalgrasp.body.standing import standing_pose
+    from goalgrasp.data import resolve_object
+    from goalgrasp.metrics import foot_sliding
+    from goalgrasp.synth.motions import MotionConfig, sample_start, synthesize_motion
+
+    cfg = MotionConfig(walk_folder=str(WALKS))
+    assert cfg.mocap_walks
+    start = sample_start(goal_grasp, np.random.default_rng(4), distance=2.0)
+    res = synthesize_motion(anny_body, goal_grasp, start, resolve_object(goal_grasp),
+                            np.random.default_rng(6), cfg)
+    assert res.passed, res.reasons
+    seq = res.sequence
+    assert seq.meta["plan"]["walk_clip"] in library.clips
+    feet = [f for _, f in seq.meta["plan"]["footfalls"]]
+    assert len(feet) >= 2 and all(a != b for a, b in zip(feet[:-1], feet[1:], strict=True))
+    shape = torch.as_tensor(seq.shape, dtype=anny_body.dtype)[None]
+    rot, trans = standing_pose(anny_body, shape, torch.as_tensor(start.position,
+                                                                 dtype=anny_body.dtype)[None],
+                               torch.tensor([start.heading], dtype=anny_body.dtype),
+                               legs="relaxed")
+    assert torch.allclose(torch.as_tensor(seq.rotations[0]), rot[0].to(torch.float32), atol=1e-5)
+    with torch.no_grad():
+        v = anny_body(torch.as_tensor(seq.rotations), torch.as_tensor(seq.translation),
+                      shape.to(torch.float32)).vertices
+    assert foot_sliding(v) <= 2.0

@@ -63,14 +63,16 @@ def test_sequence_walks_planted_and_ends_at_the_goal(anny_body, goal_grasp):
                       torch.as_tensor(seq.shape)[None]).vertices
     assert foot_sliding(v) <= 2.0
     # A foot on the ground stays put: inside each run of frames where its sole is down
-    # (within 3 mm; not at the landing or lift-off frame), its least-moving vertex moves under 3 mm.
+    # (within 3 mm; not at the landing or lift-off frame), its least-moving vertex moves under 6 mm
+    # (the real walks' feet pivot on the toes before they lift: a few mm, under the 1 cm a frame
+    # that counts as sliding).
     for sole in (anny_body.regions.left_sole, anny_body.regions.right_sole):
         s = v[:, sole]
         down = s[..., 2].min(dim=1).values < 0.003
         inside = down[:-3] & down[1:-2] & down[2:-1] & down[3:]          # steps t+1 -> t+2
         step = (s[2:-1] - s[1:-2]).norm(dim=-1).min(dim=1).values
         assert int(inside.sum()) > 10
-        assert float(step[inside].max()) < 0.003
+        assert float(step[inside].max()) < 0.006
 
 
 def test_motion_corpus_resumes_and_is_deterministic(anny_body, goal_grasp, tmp_path):
