@@ -22,13 +22,14 @@ sole plane fit from horizontal, toe-out of the footprint's long axis, outward po
 on both sides::
 
     body (gender, age, muscle, weight, height, proportions)  stature  hips     ankles   knee
-    default (0.5, 0.72, 0.5, 0.5, 0.5, 0.5)                  1.83 m   0.230 m  0.230 m  4.0°
-    short   (0.5, 0.72, 0.5, 0.5, 0.239, 0.5)                1.55 m   0.208 m  0.208 m  4.0°
-    tall    (0.5, 0.72, 0.5, 0.5, 0.606, 0.5)                1.95 m   0.240 m  0.240 m  4.0°
-    heavy   (0.5, 0.72, 0.3, 1.0, 0.5, 0.5)                  1.83 m   0.228 m  0.228 m  4.0°
+    default (0.5, 0.72, 0.5, 0.5, 0.5, 0.5)                  1.83 m   0.230 m  0.196 m  4.0°
+    short   (0.5, 0.72, 0.5, 0.5, 0.239, 0.5)                1.55 m   0.208 m  0.177 m  4.0°
+    tall    (0.5, 0.72, 0.5, 0.5, 0.606, 0.5)                1.95 m   0.240 m  0.204 m  4.0°
+    heavy   (0.5, 0.72, 0.3, 1.0, 0.5, 0.5)                  1.83 m   0.228 m  0.194 m  4.0°
 
 with sole tilt 0.00° and toe-out 7.0° for all four (the reference A-pose: ankles 0.393 m
-apart, knees 8.2°). The heavy body's inner thighs meet near the crotch (about 3 mm overlap).
+apart, knees 8.2°). The heavy body's inner thighs meet near the crotch (about 3 mm overlap
+when measured with the ankles at the hips' separation; the stance is narrower now).
 On a body whose legs differ in length (the synthetic SMPL-X files' random shapes) the lower
 sole is lifted to the other by bending that knee more, so both soles touch z = 0.
 
@@ -55,8 +56,9 @@ __all__ = ["standing_pose", "stance_figures", "sole_frames", "ARM_ABDUCTION", "A
 ARM_ABDUCTION = math.radians(9.0)
 ARM_FORWARD = math.radians(4.0)
 ELBOW_FLEX = math.radians(14.0)
-#: Ankle-joint separation over hip-joint separation: the ankles under the hips.
-STANCE_RATIO = 1.0
+#: Ankle-joint separation over hip-joint separation: the ankles just inside the hips (people
+#: stand with the heels about 0.17 m apart, McIlroy & Maki 1997).
+STANCE_RATIO = 0.85
 #: Knee flexion: the angle between thigh (hip to knee) and shank (knee to ankle).
 KNEE_FLEX = math.radians(4.0)
 #: Out-toeing of each foot (half the 14° between the feet of McIlroy & Maki 1997).

@@ -46,7 +46,7 @@ __all__ = ["WholeBodyConfig", "WholeBodyTarget", "WholeBodyResult", "solve_whole
 class WholeBodyConfig:
     """Weights and schedule of the whole-body solve (weights on squared residuals)."""
 
-    iterations: int = 700
+    iterations: int = 1000
     lr: float = 0.035
     hand: float = 3e5            #: per m^2 of right-hand vertex error
     soles: float = 3e5           #: per m^2 of sole height error (vs. the flat standing foot)
@@ -60,7 +60,7 @@ class WholeBodyConfig:
     pose_prior: float = 0.3      #: per nat of the mocap pose prior's NLL (synth.pose_prior)
     contact: float = 3e5         #: per m^2 of body vertex inside object or support
     clearance: float = 0.004     #: margin kept from the object for non-hand body parts, m
-    reach: float = 0.42          #: initial horizontal distance right shoulder -> palm, m
+    reach: float = 0.35          #: initial horizontal distance right shoulder -> palm, m
     tolerance: float = 0.02      #: stop when 50 steps lower the loss by less than this share
     hand_done: float = 0.003     #: ... and every hand is within this of its grasp (rms), m
 

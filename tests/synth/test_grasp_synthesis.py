@@ -94,9 +94,14 @@ def _scene(name, position, support_c=SUPPORT_C, support_s=SUPPORT_S, shape=None)
 
 
 def test_whole_body_solve_meets_the_gate_on_a_small_batch(anny_body):
-    # A cylinder: of the fast search's three bottle wraps none has the thumb opposing (cosines
-    # 0.28-0.59), so the gate refuses them all; one cylinder wrap opposes (-0.35).
-    scene = _scene("cylinder", (0.12, 0.0, 0.8), shape=anny_body.default_shape()[0].numpy())
+    # Scene 10 of the seed-0 built-in stream: a bottle on a 0.9 m table; the fast search's two
+    # wraps oppose the thumb and stand upright. (A hand-placed scene with the bottle 12 cm from
+    # the table edge is refused: it is reached only by bending the trunk sideways.)
+    from goalgrasp.objects.catalogue import builtin_pool
+    from goalgrasp.synth.scenes import scene_stream
+
+    scene = list(scene_stream(builtin_pool(), 11, 0, anny_body))[10]
+    assert scene.object_name == "bottle"
     cfg = GraspSynthConfig(search=FAST, wholebody=WholeBodyConfig(), per_scene=3)
     result = synthesize_scene(scene, anny_body, ObjectCache(), cfg)
     assert result.candidates >= 2
@@ -107,6 +112,8 @@ def test_whole_body_solve_meets_the_gate_on_a_small_batch(anny_body):
         assert figure["hand_error_mm"] <= 5.0
         assert figure["opposition_cos"] <= OPPOSITION_COS
         assert figure["object_width_m"] <= figure["hand_span_m"]
+        assert figure["trunk_lateral_lean_deg"] <= 12.0 and figure["head_roll_deg"] <= 12.0
+        assert figure["stance_width_m"] <= 0.35
         seq.validate()
         assert seq.num_frames == 1 and seq.grasp_frame == 0
         # The saved pose reproduces the figures: soles on the ground.
