@@ -24,6 +24,7 @@ Failures are rejected and counted by reason (:data:`REASONS`), never kept.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -137,6 +138,13 @@ def min_width(points: np.ndarray | torch.Tensor) -> float:
     if p.ndim != 2 or p.shape[1] != 3 or len(p) < 4:
         raise ValueError(f"points must be an (N >= 4, 3) array, got shape {p.shape}; pass the "
                          "object's vertices.")
+    # The corpus gates many grasps and sequences of one placed object: one hull per placement.
+    return _min_width(p.tobytes(), len(p))
+
+
+@functools.lru_cache(maxsize=64)
+def _min_width(data: bytes, count: int) -> float:
+    p = np.frombuffer(data, np.float64).reshape(count, 3)
     k = np.arange(512) + 0.5  # a Fibonacci sphere: near-uniform directions
     z, angle = 1 - 2 * k / 512, np.pi * (1 + 5 ** 0.5) * k
     ring = np.sqrt(1 - z ** 2)

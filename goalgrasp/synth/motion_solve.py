@@ -43,10 +43,10 @@ __all__ = ["MotionSolveConfig", "solve_motion", "footprints"]
 class MotionSolveConfig:
     """Weights (on squared residuals) and schedule of the per-sequence solve."""
 
-    iterations: int = 120
+    iterations: int = 90
     lr: float = 0.02
     feet: float = 2e4          #: per m^2 of planted sole vertex error (swing: x swing_share)
-    swing_share: float = 0.1
+    swing_share: float = 0.03
     swing_edge: float = 0.2    #: share of the swing at each end weighted up to a stance foot
     ground: float = 2e4        #: per m^2 of sole vertex below the ground
     root_xy: float = 300.0     #: per m^2 off the planned pelvis path
