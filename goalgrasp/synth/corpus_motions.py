@@ -29,7 +29,8 @@ import numpy as np
 
 from goalgrasp.synth.corpus_grasps import _atomic_json, _summary
 
-__all__ = ["run_motion_corpus", "grasp_files", "write_motion_report", "realism_table"]
+__all__ = ["run_motion_corpus", "grasp_files", "write_motion_report", "realism_table",
+           "contact_sheet_picks"]
 
 
 def grasp_files(grasps: str | os.PathLike) -> list[Path]:
@@ -185,10 +186,31 @@ def write_motion_report(out: Path, n: int, elapsed: float = 0.0, new: int = 0,
     _atomic_json(out / "report" / "report.json", report)
     (out / "report" / "report.md").write_text(_markdown(report))
     if pictures:
-        shown = [r for r in records if r["passed"]][:3]
+        shown = contact_sheet_picks([r for r in records if r["passed"]])
         if shown:
             _pictures(out, shown, gso_dir)
     return report
+
+
+def contact_sheet_picks(records: list[dict], count: int = 12) -> list[dict]:
+    """Up to ``count`` accepted records for the contact sheet, nearest start first: start
+    distances spread evenly from the nearest to the farthest (quantiles); around each quantile
+    (within half the gap to the next) an object not shown yet is preferred."""
+    ranked = sorted((r for r in records if r.get("metrics", {}).get("distance") is not None),
+                    key=lambda r: (r["metrics"]["distance"], r["index"]))
+    if not ranked:
+        return records[:count]
+    n = min(count, len(ranked))
+    half = max(0.5, len(ranked) / (2 * n))
+    taken: set[int] = set()
+    objects: set = set()
+    for q in np.linspace(0, len(ranked) - 1, n):
+        near = [i for i in range(max(0, int(q - half)), min(len(ranked), int(q + half) + 1))
+                if i not in taken] or [i for i in range(len(ranked)) if i not in taken]
+        best = min(near, key=lambda i: (ranked[i].get("object") in objects, abs(i - q)))
+        taken.add(best)
+        objects.add(ranked[best].get("object"))
+    return [ranked[i] for i in sorted(taken)]
 
 
 def _realism(out: Path, records: list[dict], limit: int = 200) -> dict:
@@ -295,7 +317,7 @@ def _markdown(rep: dict) -> str:
 
 
 def _pictures(out: Path, shown: list[dict], gso_dir: str | None) -> None:
-    """Eight frames of each shown sequence from the side, in one grid."""
+    """Six frames of each shown sequence from the side, one row each, in one grid."""
     import torch
 
     from goalgrasp.body import create_body
