@@ -65,14 +65,17 @@ class MotionModel:
     def __init__(self, net: MNet, body: BodyModel, bps: BPSBasis,
                  features: MNetFeatureConfig) -> None:
         if net.config.past_frames != features.past_frames or (
-                net.config.goal_body != features.goal_body):
-            raise ValueError("the network's past_frames/goal_body differ from the window "
-                             "settings; pass the features it was trained with.")
+                net.config.goal_body != features.goal_body) or (
+                net.config.contacts != features.contacts):
+            raise ValueError("the network's past_frames/goal_body/contacts differ from the "
+                             "window settings; pass the features it was trained with.")
         self.net = net.eval()
         self.body = body
         self.bps = bps
         self.features = features
         self.hand = region_positions(body, body.regions.right_hand_sample)
+        self.feet = (region_positions(body, body.regions.right_foot),
+                     region_positions(body, body.regions.left_foot))
 
     @classmethod
     def load(cls, path: str | Path | None = None, body: BodyModel | None = None,
@@ -214,7 +217,7 @@ def rollout(
     reason = torch.ones(batch, dtype=torch.long, device=dev)
     best, closest = goal_d[:, 0].clone(), goal_d[:, 0].clone()
     best_at = torch.zeros(batch, dtype=torch.long, device=dev)
-    back = torch.arange(-feats.past_frames + 1, 1, device=dev)
+    back = torch.arange(-feats.past_frames, 1, device=dev)  # the frame before the past too
     ahead = torch.arange(1, frames + 1, device=dev)
     bar = tqdm(total=math.ceil((cap - 1) / frames), desc="MNet roll-out", unit="step",
                disable=not progress, leave=False)
@@ -222,10 +225,13 @@ def rollout(
         idx = torch.nonzero(active).reshape(-1)
         now = lengths[idx] - 1
         rows = idx[:, None]
-        past = (now[:, None] + back).clamp_min(0)
+        hist = (now[:, None] + back).clamp_min(0)
+        past = hist[:, 1:]
+        feet = tuple(f.to(dev) for f in model.feet)
         inputs, R, _ = window_inputs(rot[rows, past], trans[rows, past],
                                      verts[idx, (now - 1).clamp_min(0)], verts[idx, now],
-                                     shape[idx], goal.index(idx), hand, feats)
+                                     shape[idx], goal.index(idx), hand, feats,
+                                     past_vertices=verts[rows, hist], feet=feet)
         out = net(inputs)
         new_rot = rot[idx, now][:, None] @ out.rotations
         new_trans = trans[idx, now][:, None] + out.translation @ R.transpose(1, 2)
@@ -298,6 +304,7 @@ def predict_frames(
     shape: torch.Tensor,
     goal: GoalContext,
     frames: int,
+    past_vertices: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """The next ``frames`` frames of B motions from any history, auto-regressively (the
     roll-out's step without stopping; e.g. to compare networks predicting 1, 5 or 10 frames
@@ -312,6 +319,9 @@ def predict_frames(
         shape: (B, S) body shapes.
         goal: the B goal grasps (in the same frame as the history).
         frames: how many frames to predict.
+        past_vertices: (B, P + 1, N, 3) body-sample vertices of the P past frames and the one
+            before them (needed by a model with foot contacts; their last two are
+            ``previous_vertices`` and ``vertices``).
     Returns:
         rotations (B, frames, J, 3, 3), translation (B, frames, 3), body-sample vertices
         (B, frames, N, 3), in the history's frame.
@@ -319,13 +329,20 @@ def predict_frames(
     body, net, feats = model.body, model.net, model.features
     hist_r, hist_t = past_rotations.float(), past_translation.float()
     prev, cur = previous_vertices.float(), vertices.float()
+    hist_v = None if past_vertices is None else past_vertices.float()
+    if feats.contacts and hist_v is None:
+        raise ValueError("this MNet reads foot contacts: pass past_vertices (B, P + 1, N, 3), "
+                         "the body-sample vertices of the past frames and the one before.")
+    feet = tuple(f.to(cur.device) for f in model.feet)
     rest = body.rest(shape.to(body.dtype), body.regions.body_sample.to(body.device))
     rows = torch.arange(shape.shape[0], device=shape.device)
     out_r, out_t, out_v = [], [], []
     made = 0
     while made < frames:
         inputs, R, _ = window_inputs(hist_r[:, -feats.past_frames:], hist_t[:, -feats.past_frames:],
-                                     prev, cur, shape.float(), goal, model.hand, feats)
+                                     prev, cur, shape.float(), goal, model.hand, feats,
+                                     past_vertices=None if hist_v is None
+                                     else hist_v[:, -feats.past_frames - 1:], feet=feet)
         out = net(inputs)
         new_r = hist_r[:, -1:] @ out.rotations
         new_t = hist_t[:, -1:] + out.translation @ R.transpose(1, 2)
@@ -338,6 +355,8 @@ def predict_frames(
         out_v.append(new_v)
         hist_r, hist_t = torch.cat([hist_r, new_r], 1), torch.cat([hist_t, new_t], 1)
         prev, cur = (cur if step == 1 else new_v[:, -2]), new_v[:, -1]
+        if hist_v is not None:
+            hist_v = torch.cat([hist_v, new_v], 1)
         made += step
     return (torch.cat(out_r, 1)[:, :frames], torch.cat(out_t, 1)[:, :frames],
             torch.cat(out_v, 1)[:, :frames])

@@ -22,6 +22,22 @@ its world orientation, which equals that of its frame orientation); ``target_tra
 body-sample vertices (vertex offsets = these minus ``vertices``); ``target_hand_goal``
 (F, H, 3) the future hand-to-goal vectors (their change = these minus ``hand_to_goal``).
 
+With ``MNetFeatureConfig.contacts``: the input ``past_contacts`` (P, 2) and the target
+``target_contacts`` (F, 2), the foot contacts (:func:`goalgrasp.features.foot_contacts`) of
+the past and the future frames, each measured against the frame before it.
+
+**Input noise** (:class:`MNetInputNoise`, training split only; our addition, issue 15): a
+roll-out feeds the network its own, imperfect frames, so training may perturb the frames of
+a window *before* the current one: each joint rotation (the root's too) by a random rotation
+(rotation vector ~ N(0, ``rotation``^2) per axis, radians) and the root position by
+N(0, ``translation``^2) per axis (meters); their body-sample vertices are skinned again, so
+the past pose, translation, the velocities and the past contacts all follow from the
+perturbed frames. The current frame, hence the body frame, the targets and the composition
+of the predictions, is untouched. A frame repeated in the window (the start padding) gets
+one perturbation, and one equal to the current frame none, so a padded start still has zero
+velocity. The draw uses torch's global generator, which the trainer reseeds from
+``(seed, epoch, rank)`` every epoch: training stays deterministic with its seed.
+
 **Storage.** Windows overlap 21-fold, so the shards hold per-frame quantities (rotations,
 translations, skinned body-sample vertices in the world) and per-sequence ones (shape, goal
 BPS, object centre), and :class:`MNetWindowDataset` assembles a batch of windows from them
@@ -35,13 +51,16 @@ from __future__ import annotations
 import os
 import warnings
 from collections.abc import Sequence as SequenceABC
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import roma
 import torch
 from tqdm import tqdm
 
+from goalgrasp._config import DictConfig
 from goalgrasp.body import BodyModel
 from goalgrasp.data.gnet_set import regions_digest
 from goalgrasp.data.sequence import Sequence, load_sequence, resolve_object
@@ -57,10 +76,12 @@ from goalgrasp.features import (
     MNetFeatureConfig,
     body_frame,
     directions_to_frame,
+    foot_contacts,
     goal_bps,
     object_centre_local,
     points_to_frame,
     region_positions,
+    repeat_rest,
     window_inputs,
 )
 from goalgrasp.objects import BPSBasis
@@ -68,6 +89,7 @@ from goalgrasp.objects.catalogue import find_gso_dir
 
 __all__ = [
     "MNET_FEATURES_VERSION",
+    "MNetInputNoise",
     "MNetWindowDataset",
     "build_mnet_features",
     "collate_windows",
@@ -79,6 +101,26 @@ __all__ = [
 MNET_FEATURES_VERSION = 1
 _FRAME_KEYS = ("rotations", "translation", "vertices")
 _SEQ_KEYS = ("shape", "goal_bps", "object_centre", "starts", "lengths")
+
+
+@dataclass
+class MNetInputNoise(DictConfig):
+    """Noise on the frames before the current one in training windows (module docstring).
+
+    The defaults, about 1.5 degrees of rotation per joint and 0.9 cm of root position on
+    average, are of the order of the shipped network's one-step errors (1.2 degrees, 1 cm).
+    """
+
+    enabled: bool = True
+    """Perturb the training windows' past frames (the validation ones never)."""
+    rotation: float = 0.015
+    """Standard deviation of each rotation-vector component, radians."""
+    translation: float = 0.005
+    """Standard deviation of each root position component, meters."""
+
+    @property
+    def active(self) -> bool:
+        return self.enabled and (self.rotation > 0 or self.translation > 0)
 
 
 # --- windows ---------------------------------------------------------------------------------
@@ -274,12 +316,15 @@ class MNetWindowDataset(ShardedSplit):
             must match the folder's.
         body: the backend (gives the hand positions); its regions must match the folder's.
         max_cached_shards: shards kept in memory.
+        noise: perturb the past frames (:class:`MNetInputNoise`; None or inactive: no noise,
+            the windows are exactly those of the shards).
     """
 
     item_name = "window"
 
     def __init__(self, features_dir: str | os.PathLike[str], split: str,
-                 config: MNetFeatureConfig, body: BodyModel, max_cached_shards: int = 8) -> None:
+                 config: MNetFeatureConfig, body: BodyModel, max_cached_shards: int = 8,
+                 noise: MNetInputNoise | None = None) -> None:
         root = Path(features_dir)
         index = read_index(root)
         if index is None or index.get("settings", {}).get("kind") != "mnet":
@@ -299,6 +344,10 @@ class MNetWindowDataset(ShardedSplit):
             raise ValueError(f"no {split!r} motions in {str(root)!r}; splits there: "
                              f"{splits}.")
         self.hand = region_positions(body, body.regions.right_hand_sample)
+        self.feet = (region_positions(body, body.regions.right_foot),
+                     region_positions(body, body.regions.left_foot))
+        self.noise = noise if noise is not None and noise.active else None
+        self.body = body
         self._windows: list[tuple[torch.Tensor, torch.Tensor]] = []
         self._open(root, shards, max_cached_shards)
         sizes = []
@@ -346,10 +395,9 @@ class MNetWindowDataset(ShardedSplit):
                   ) -> dict[str, torch.Tensor]:
         cfg = self.config
         start, last = t["starts"][seq], t["starts"][seq] + t["lengths"][seq] - 1
-        back = torch.arange(-cfg.past_frames + 1, 1)
-        past = (start[:, None] + (cur[:, None] + back).clamp_min(0))
+        # the P past frames and the one before them (the current frame last)
+        hist = start[:, None] + (cur[:, None] + torch.arange(-cfg.past_frames, 1)).clamp_min(0)
         now = start + cur
-        prev = start + (cur - 1).clamp_min(0)
         future = torch.minimum(now[:, None] + torch.arange(1, cfg.future_frames + 1),
                                last[:, None])
         rot, trans, verts = t["rotations"], t["translation"], t["vertices"]
@@ -357,11 +405,46 @@ class MNetWindowDataset(ShardedSplit):
                            hand=verts[last][:, self.hand], bps=t["goal_bps"][seq],
                            frame=body_frame(rot[last, 0], trans[last])[0],
                            object_centre=t["object_centre"][seq])
-        inputs, R, origin = window_inputs(rot[past], trans[past], verts[prev], verts[now],
-                                          t["shape"][seq], goal, self.hand, cfg)
+        h_rot, h_trans, h_verts = rot[hist], trans[hist], verts[hist]
+        if self.noise is not None:
+            h_rot, h_trans, h_verts = self._perturb(hist, h_rot, h_trans, h_verts,
+                                                    t["shape"][seq])
+        inputs, R, origin = window_inputs(h_rot[:, 1:], h_trans[:, 1:], h_verts[:, -2],
+                                          h_verts[:, -1], t["shape"][seq], goal, self.hand, cfg,
+                                          past_vertices=h_verts, feet=self.feet)
         targets = window_targets(rot[now], rot[future], trans[now], trans[future],
                                  verts[future], goal, self.hand, R, origin)
+        if cfg.contacts:
+            before = torch.cat([now[:, None], future[:, :-1]], dim=1)
+            targets["target_contacts"] = foot_contacts(
+                verts[future], verts[before], self.feet, cfg.fps, cfg.contact_height,
+                cfg.contact_speed).float()
         return {**inputs.to_dict(), **targets}
+
+    @torch.no_grad()
+    def _perturb(self, hist: torch.Tensor, rot: torch.Tensor, trans: torch.Tensor,
+                 verts: torch.Tensor, shape: torch.Tensor
+                 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The window frames ``hist`` (B, P + 1) (rotations (B, P + 1, J, 3, 3), root positions
+        (B, P + 1, 3), body-sample vertices (B, P + 1, N, 3), world) with the input noise
+        (module docstring) on all but the current, last one; the vertices skinned again."""
+        cfg, body = self.noise, self.body
+        batch, slots, joints = rot.shape[:3]
+        rv = torch.randn(batch, slots, joints, 3) * cfg.rotation
+        dt = torch.randn(batch, slots, 3) * cfg.translation
+        rv[:, -1], dt[:, -1] = 0.0, 0.0
+        for k in range(slots - 2, -1, -1):  # a repeated frame: one perturbation
+            same = hist[:, k] == hist[:, k + 1]
+            rv[same, k], dt[same, k] = rv[same, k + 1], dt[same, k + 1]
+        moved = (rv.flatten(2).abs().amax(-1) > 0) | (dt.abs().amax(-1) > 0)
+        rot = torch.where(moved[..., None, None, None], rot @ roma.rotvec_to_rotmat(rv), rot)
+        trans = trans + dt
+        dev, dtype = body.device, body.dtype
+        rest = body.rest(shape.to(dev, dtype), body.regions.body_sample.to(dev))
+        posed = body.pose(repeat_rest(rest, slots), rot.flatten(0, 1).to(dev, dtype),
+                          trans.flatten(0, 1).to(dev, dtype)).vertices
+        posed = posed.float().cpu().reshape(verts.shape)
+        return rot, trans, torch.where(moved[..., None, None], posed, verts)
 
 
 def collate_windows(items: dict[str, torch.Tensor] | list[dict[str, torch.Tensor]]

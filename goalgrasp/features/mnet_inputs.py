@@ -31,8 +31,21 @@ leading B):
   current body-sample vertices to the goal's, and ``goal_root`` (9,), the goal root's 6D
   rotation and position. The hand inputs alone do not say where the feet and the rest of the
   body must end, yet the roll-out must end at the GNet goal pose;
+- with ``contacts`` (our addition, issue 15; off in checkpoints that predate it):
+  ``past_contacts`` (P, 2), the soft foot contact (:func:`foot_contacts`, right foot then
+  left) of each past frame, and MNet also predicts the future frames' contacts. A network
+  that rolls a walk out for metres must know which foot stands;
 - ``current_rotations`` (J, 3, 3): the current frame's rotations (root in the frame), for
   composing the predictions (not a network input).
+
+**Foot contact** (:func:`foot_contacts`, one definition for the training windows, their
+targets and the roll-out): for each body-sample vertex of a foot (30 per foot on Anny, about
+12 of them on the sole), ``low = 1 - smoothstep(z; 0.5 h, 1.5 h)`` of its height above the
+ground z (m, h = ``contact_height``, 4 cm: 1 below 2 cm, 0 above 6 cm) times
+``slow = 1 - smoothstep(v; 0.5 s, 1.5 s)`` of its horizontal speed v (m/s, from the frame
+before; s = ``contact_speed``, 0.5 m/s: 1 below 0.25, 0 above 0.75); the foot's contact is
+the largest over its vertices, in [0, 1] (a heel or a toe that is planted is enough). The
+first frame of a motion has no frame before it: speed 0, as for ``velocities``.
 """
 
 from __future__ import annotations
@@ -58,14 +71,17 @@ __all__ = [
     "GoalContext",
     "MNetFeatureConfig",
     "WindowInputs",
+    "foot_contacts",
     "goal_bps",
     "goal_context",
     "window_inputs",
 ]
 
-#: The network inputs of a window (``goal_offsets`` and ``goal_root`` only with ``goal_body``).
+#: The network inputs of a window (``goal_offsets`` and ``goal_root`` only with ``goal_body``,
+#: ``past_contacts`` only with ``contacts``).
 INPUT_KEYS = ("past_pose", "past_translation", "shape", "vertices", "velocities",
-              "hand_to_goal", "hand_attention", "goal_bps", "goal_offsets", "goal_root")
+              "hand_to_goal", "hand_attention", "goal_bps", "goal_offsets", "goal_root",
+              "past_contacts")
 
 
 @dataclass
@@ -88,6 +104,14 @@ class MNetFeatureConfig(DictConfig):
     """w of ``hand_attention = exp(-w |hand_to_goal|)``, per meter."""
     goal_body: bool = True
     """Also give the goal body (``goal_offsets``, ``goal_root``; module docstring)."""
+    contacts: bool = False
+    """Give the past frames' foot contacts and predict the future ones (module docstring).
+    False here, so that a checkpoint without the key keeps its old inputs; new training runs
+    turn it on (``MNetTrainConfig``)."""
+    contact_height: float = 0.04
+    """h of :func:`foot_contacts`: a vertex is low below 0.5 h, not above 1.5 h (meters)."""
+    contact_speed: float = 0.5
+    """s of :func:`foot_contacts`: a vertex is still below 0.5 s, not above 1.5 s (m/s)."""
     fps: float = 30.0
     """Frame rate the sequences must have (velocities are per second)."""
     shard_size: int = 32
@@ -114,6 +138,8 @@ class WindowInputs:
         goal_bps: (B, K, 3) goal-hand BPS vectors, meters.
         goal_offsets: (B, N, 3) body-sample vertices to the goal's, meters (``goal_body``).
         goal_root: (B, 9) goal root 6D rotation and position (``goal_body``).
+        past_contacts: (B, P, 2) foot contacts of the past frames, right then left, in
+            [0, 1] (``contacts``; :func:`foot_contacts`).
         current_rotations: (B, J, 3, 3) current rotations, root in the frame (not a network
             input; for composing the predictions).
     """
@@ -128,6 +154,7 @@ class WindowInputs:
     goal_bps: torch.Tensor
     goal_offsets: torch.Tensor | None = None
     goal_root: torch.Tensor | None = None
+    past_contacts: torch.Tensor | None = None
     current_rotations: torch.Tensor | None = None
 
     def to_dict(self) -> dict[str, torch.Tensor]:
@@ -223,6 +250,46 @@ def goal_context(
                        frame=frame, object_centre=object_centre.float())
 
 
+# --- foot contact ----------------------------------------------------------------------------
+def _falling_ramp(x: torch.Tensor, middle: float) -> torch.Tensor:
+    """1 below ``0.5 middle``, 0 above ``1.5 middle``, smoothstep between."""
+    u = ((x - 0.5 * middle) / middle).clamp(0.0, 1.0)
+    return 1.0 - u * u * (3.0 - 2.0 * u)
+
+
+def foot_contacts(
+    vertices: torch.Tensor,
+    previous: torch.Tensor,
+    feet: tuple[torch.Tensor, torch.Tensor],
+    fps: float,
+    height: float = 0.04,
+    speed: float = 0.5,
+) -> torch.Tensor:
+    """(..., 2) soft contact of the right and the left foot (module docstring), in [0, 1].
+
+    Args:
+        vertices: (..., N, 3) body-sample vertices of the frames, in a frame whose z is the
+            height above the ground (the world, or a body frame), meters.
+        previous: (..., N, 3) those of the frame before each (the frame itself where there is
+            none: speed 0).
+        feet: positions of the right and the left foot's vertices within the body sample
+            (:func:`~goalgrasp.features.region_positions` of ``regions.right_foot`` and
+            ``regions.left_foot``).
+        fps: frames per second.
+        height, speed: ``contact_height`` (m) and ``contact_speed`` (m/s).
+    """
+    if height <= 0 or speed <= 0:
+        raise ValueError(f"contact height and speed must be > 0, got {height} m and {speed} "
+                         "m/s; see MNetFeatureConfig.contact_height and contact_speed.")
+    check_shape("previous", previous, tuple(vertices.shape))
+    out = []
+    for ids in feet:
+        v, p = vertices[..., ids, :], previous[..., ids, :]
+        slow = _falling_ramp((v[..., :2] - p[..., :2]).norm(dim=-1) * fps, speed)
+        out.append((_falling_ramp(v[..., 2], height) * slow).amax(dim=-1))
+    return torch.stack(out, dim=-1)
+
+
 # --- windows ---------------------------------------------------------------------------------
 def window_inputs(
     past_rotations: torch.Tensor,
@@ -233,6 +300,8 @@ def window_inputs(
     goal: GoalContext,
     hand_positions: torch.Tensor,
     config: MNetFeatureConfig,
+    past_vertices: torch.Tensor | None = None,
+    feet: tuple[torch.Tensor, torch.Tensor] | None = None,
 ) -> tuple[WindowInputs, torch.Tensor, torch.Tensor]:
     """The network inputs of B windows (module docstring), from world-frame quantities.
 
@@ -245,6 +314,9 @@ def window_inputs(
         goal: the B goals.
         hand_positions: (H,) positions of the right-hand sample within the body sample.
         config: feature settings.
+        past_vertices: (B, P + 1, N, 3) world body-sample vertices of the P past frames and of
+            the frame before them (for their speeds), needed with ``config.contacts``.
+        feet: the right and left foot positions within the body sample (with ``contacts``).
     Returns:
         ``(inputs, R, origin)``: the :class:`WindowInputs` (``goal_offsets`` and ``goal_root``
         only with ``config.goal_body``) and the current body frame (B, 3, 3), (B, 3).
@@ -276,4 +348,12 @@ def window_inputs(
         inputs["goal_offsets"] = points_to_frame(goal.vertices, R, origin) - cur_v
         inputs["goal_root"] = torch.cat([rotmat_to_6d(goal_rot), points_to_frame(
             goal.translation[:, None], R, origin)[:, 0]], dim=1)
+    if config.contacts:
+        if past_vertices is None or feet is None:
+            raise ValueError("contacts=True needs past_vertices (B, P + 1, N, 3) and the feet "
+                             "positions; pass them or build the features with contacts=False.")
+        check_shape("past_vertices", past_vertices, (batch, past + 1, vertices.shape[1], 3))
+        inputs["past_contacts"] = foot_contacts(
+            past_vertices[:, 1:], past_vertices[:, :-1], feet, config.fps,
+            config.contact_height, config.contact_speed)
     return WindowInputs(**{k: v.float() for k, v in inputs.items()}), R, origin

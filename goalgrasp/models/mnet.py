@@ -16,10 +16,11 @@ Linear to ``width`` units (LeakyReLU(0.2); a plain projection, since a residual 
 would need a second input-sized matrix), ``blocks`` residual blocks of ``width`` units
 (:class:`~goalgrasp.models.blocks.ResBlock`); then one Linear to a
 ``frame_width`` code per future frame (LeakyReLU), and one Linear shared by the frames from a
-code to that frame's outputs. Sharing the last layer keeps the network small (the outputs are
-F x ~2,000 numbers) while each frame keeps its own code. The output is ``mean + std * raw``
-with per-output ``mean`` and ``std`` buffers set from the training targets
-(:meth:`MNet.init_output`), so every output starts at its data scale.
+code to that frame's outputs (with ``contacts``, a second small Linear from the code gives
+the frame's two foot-contact logits). Sharing the last layer keeps the network small (the
+outputs are F x ~2,000 numbers) while each frame keeps its own code. The output is
+``mean + std * raw`` with per-output ``mean`` and ``std`` buffers set from the training
+targets (:meth:`MNet.init_output`), so every output starts at its data scale.
 """
 
 from __future__ import annotations
@@ -61,6 +62,9 @@ class MNetConfig(DictConfig):
     """F, frames predicted per step (the paper: 10; its ablation: 1, 5, 10)."""
     goal_body: bool = True
     """Input holds the goal body (``goal_offsets``, ``goal_root``)."""
+    contacts: bool = False
+    """Input holds the past foot contacts (``past_contacts``) and the network predicts the
+    future ones (``MNetOutput.contact_logits``). False for checkpoints without the key."""
     width: int = 384
     """Units of every residual block."""
     blocks: int = 2
@@ -86,6 +90,8 @@ class MNetConfig(DictConfig):
         if self.goal_body:
             shapes["goal_offsets"] = (n, 3)
             shapes["goal_root"] = (9,)
+        if self.contacts:
+            shapes["past_contacts"] = (self.past_frames, 2)
         return shapes
 
     @property
@@ -108,6 +114,8 @@ class MNetOutput:
         translation: (B, F, 3) root translation change.
         vertex_offsets: (B, F, N, 3) body-sample vertex offsets from the current frame.
         hand_offsets: (B, F, H, 3) change of the hand-to-goal vectors from the current frame.
+        contact_logits: (B, F, 2) logits of the future foot contacts (right, left; sigmoid
+            gives :func:`~goalgrasp.features.foot_contacts`), or None without ``contacts``.
     """
 
     rotations: torch.Tensor
@@ -115,6 +123,7 @@ class MNetOutput:
     translation: torch.Tensor
     vertex_offsets: torch.Tensor
     hand_offsets: torch.Tensor
+    contact_logits: torch.Tensor | None = None
 
 
 def _identity6d(joints: int) -> torch.Tensor:
@@ -137,6 +146,7 @@ class MNet(nn.Module):
         self.frames = nn.Linear(cfg.width, cfg.future_frames * cfg.frame_width)
         self.act = nn.LeakyReLU(0.2)
         self.head = nn.Linear(cfg.frame_width, cfg.frame_out)
+        self.contact_head = nn.Linear(cfg.frame_width, 2) if cfg.contacts else None
         mean = torch.zeros(cfg.future_frames, cfg.frame_out)
         mean[:, : cfg.num_joints * 6] = _identity6d(cfg.num_joints)
         self.register_buffer("out_mean", mean)
@@ -180,6 +190,7 @@ class MNet(nn.Module):
             translation=out[..., j6: j6 + 3],
             vertex_offsets=out[..., j6 + 3: j6 + 3 + n3].reshape(batch, frames, -1, 3),
             hand_offsets=out[..., j6 + 3 + n3:].reshape(batch, frames, -1, 3),
+            contact_logits=None if self.contact_head is None else self.contact_head(code),
         )
 
     @staticmethod

@@ -9,14 +9,24 @@ translation change, L1 on the predicted vertex offsets, L1 on the predicted hand
 change weighted by ``exp(-5 |d_gt|)`` (the future hand-to-goal distance), and the foot-ground
 term: on the foot vertices of the body sample that are near the ground in the truth (below
 ``foot_near``), the L1 of their height weighted by ``exp(-foot_attention * z_gt)`` (the closer
-to the ground, the more), plus the depth of any predicted foot vertex below the ground.
+to the ground, the more), plus the depth of any predicted foot vertex below the ground; with
+``features.contacts``, the binary cross-entropy of the predicted future foot contacts against
+the windows' soft ones (``target_contacts``).
+
+New runs (the defaults of :class:`MNetTrainConfig`; issue 15, so that a roll-out keeps its
+gait): foot contacts in and out (``features.contacts``, ``--no-contacts`` turns it off) and
+noise on the training windows' past frames (``noise``, :class:`MNetInputNoise`;
+``--no-input-noise``, ``--noise-rotation``, ``--noise-translation``). A checkpoint stores
+both (``model_config``, ``extra["features"]``, ``extra["noise"]``); one without the keys
+loads with them off, as it was trained.
 
 The output layer starts at the training targets' mean and scale (``MNet.init_output``).
 
 Validation (F predicted frames, mean over frames and windows): ``vertex_error`` (body-sample
 V2V, cm; the early-stopping metric), ``hand_vertex_error`` and ``feet_vertex_error`` (cm),
 ``translation_error`` (root, cm), ``rotation_error`` (mean joint geodesic angle, degrees),
-``hand_offset_error`` (cm, attention-weighted L1 like the loss) and ``loss``.
+``hand_offset_error`` (cm, attention-weighted L1 like the loss), with contacts
+``contact_error`` (mean absolute error of the predicted contacts, in [0, 1]) and ``loss``.
 
 Command line (``goalgrasp train mnet``, or what ``torchrun`` launches)::
 
@@ -34,7 +44,12 @@ import roma
 import torch
 
 from goalgrasp.body import BodyModel
-from goalgrasp.data.mnet_set import MNetWindowDataset, build_mnet_features, collate_windows
+from goalgrasp.data.mnet_set import (
+    MNetInputNoise,
+    MNetWindowDataset,
+    build_mnet_features,
+    collate_windows,
+)
 from goalgrasp.features import (
     MNetFeatureConfig,
     WindowInputs,
@@ -78,6 +93,12 @@ class MNetLossConfig:
     """Foot vertices below this true height (meters) enter the foot-ground term."""
     foot_attention: float = 50.0
     """Their weight exp(-foot_attention * z_gt), per meter."""
+    contacts: float = 1.0
+    """Binary cross-entropy of the predicted future foot contacts (with contacts)."""
+
+
+def _new_run_features() -> MNetFeatureConfig:
+    return MNetFeatureConfig(contacts=True)
 
 
 @dataclass
@@ -87,7 +108,10 @@ class MNetTrainConfig:
     model: MNetConfig = field(default_factory=MNetConfig)
     loss: MNetLossConfig = field(default_factory=MNetLossConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
-    features: MNetFeatureConfig = field(default_factory=MNetFeatureConfig)
+    features: MNetFeatureConfig = field(default_factory=_new_run_features)
+    """Window settings; new runs give and predict the foot contacts."""
+    noise: MNetInputNoise = field(default_factory=MNetInputNoise)
+    """Noise on the training windows' past frames."""
     body_model: str = "anny"
     """Body backend the data was made for."""
     device: str | None = None
@@ -147,7 +171,14 @@ class MNetTask:
         feet = ((near * (z - z_gt).abs()).sum() / near.sum().clamp_min(1.0)
                 + torch.relu(-z).mean())
         err = (verts - gt_v).norm(dim=-1)
+        extra = {}
+        if out.contact_logits is not None:
+            gt_c = batch["target_contacts"][:, :frames]
+            extra["contacts"] = torch.nn.functional.binary_cross_entropy_with_logits(
+                out.contact_logits, gt_c)
+            extra["_contact"] = (torch.sigmoid(out.contact_logits) - gt_c).abs().mean(dim=(1, 2))
         return {
+            **extra,
             "vertices": (verts - gt_v).abs().mean(),
             "hand_vertices": (verts[..., self.hand, :] - gt_v[..., self.hand, :]).abs().mean(),
             "rotations": ((out.rotations - gt_rot) ** 2).mean(),
@@ -168,7 +199,8 @@ class MNetTask:
         return (c.vertices * terms["vertices"] + c.hand_vertices * terms["hand_vertices"]
                 + c.rotations * terms["rotations"] + c.translation * terms["translation"]
                 + c.vertex_offsets * terms["vertex_offsets"]
-                + c.hand_offsets * terms["hand_offsets"] + c.feet * terms["feet"])
+                + c.hand_offsets * terms["hand_offsets"] + c.feet * terms["feet"]
+                + c.contacts * terms.get("contacts", 0.0))
 
     def loss(self, model, batch, epoch):
         terms = self._terms(model, batch)
@@ -191,6 +223,8 @@ class MNetTask:
                 "hand_offset_error": float(terms["hand_offsets"]) * 100.0 * n,
                 "loss": float(self._total(terms)) * n,
             }
+            if "_contact" in terms:
+                values["contact_error"] = float(terms["_contact"].sum())
             for k, v in values.items():
                 sums[k] = sums.get(k, 0.0) + v
             count += n
@@ -230,7 +264,8 @@ def build_mnet(body: BodyModel, bps_points: int, model: MNetConfig,
     cfg = dataclasses.replace(
         model, num_joints=body.num_joints, shape_dim=body.shape_dim,
         n_body_vertices=len(regions.body_sample), n_hand_vertices=len(regions.right_hand_sample),
-        n_bps=bps_points, past_frames=features.past_frames, goal_body=features.goal_body)
+        n_bps=bps_points, past_frames=features.past_frames, goal_body=features.goal_body,
+        contacts=features.contacts)
     return MNet(cfg)
 
 
@@ -256,7 +291,8 @@ def train_mnet(data_dir: PathLike, out_dir: PathLike, config: MNetTrainConfig | 
     run = prepare_run(config, data_dir, out_dir, build_mnet_features, features_dir=features_dir,
                       gso_dir=gso_dir, body=body, ctx=ctx)
     body, ctx = run.body, run.ctx
-    train_set = MNetWindowDataset(run.features, "train", config.features, body)
+    train_set = MNetWindowDataset(run.features, "train", config.features, body,
+                                  noise=config.noise)
     val_set = MNetWindowDataset(run.features, "validation", config.features, body)
     bps = train_set.bps()
     torch.manual_seed(config.train.seed)
@@ -264,6 +300,7 @@ def train_mnet(data_dir: PathLike, out_dir: PathLike, config: MNetTrainConfig | 
     model.init_output(*output_statistics(train_set, model.config.future_frames,
                                          config.output_stat_windows, config.train.seed))
     meta = checkpoint_meta("mnet", model.config.to_dict(), body, bps, config, frame="body")
+    meta["extra"]["noise"] = config.noise.to_dict()
     task = MNetTask(body, config.loss, ctx.device)
     trainer = Trainer(model=model, task=task, train_set=train_set, val_set=val_set,
                       out_dir=run.out, config=config.train, checkpoint_meta=meta, ctx=ctx,
@@ -281,7 +318,13 @@ MNET_COMMAND = TrainCommand(
              ConfigOption("model.future_frames", choices=(1, 5, 10)),
              ConfigOption("model.dropout"), ConfigOption("features.stride"),
              ConfigOption("features.goal_body", help="leave the goal body out of the input "
-                          "(the paper's inputs only)")),
+                          "(the paper's inputs only)"),
+             ConfigOption("features.contacts", help="leave the foot contacts out of the "
+                          "input and the output (as the shipped weights)"),
+             ConfigOption("noise.enabled", flag="--no-input-noise", help="train without "
+                          "noise on the windows' past frames"),
+             ConfigOption("noise.rotation", flag="--noise-rotation"),
+             ConfigOption("noise.translation", flag="--noise-translation")),
     train=train_mnet)
 
 

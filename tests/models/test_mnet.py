@@ -213,15 +213,18 @@ def run(data):
 def test_train_cli_writes_checkpoints_and_the_round_trip_is_exact(tmp_path, run, anny_body):
     assert (run / "checkpoints" / "best.pt").is_file() and (run / "history.json").is_file()
     model = MotionModel.load(run / "checkpoints" / "latest.pt", body=anny_body)
-    windows = MNetWindowDataset(run / "features", "validation", MNetFeatureConfig(), anny_body)
+    windows = MNetWindowDataset(run / "features", "validation", model.features, anny_body)
+    assert model.net.config.contacts and model.features.contacts  # new runs: contacts on
     batch = windows.__getitems__([0, 3, 7])
     out1 = model.net(WindowInputs.from_dict(batch))
     ckpt = load_checkpoint(run / "checkpoints" / "latest.pt", kind="mnet")
     assert ckpt.extra["features"]["bps_points"] == 1024 and ckpt.epoch == 1
+    assert ckpt.extra["noise"]["enabled"] and ckpt.extra["features"]["contacts"]
     save_checkpoint(tmp_path / "copy.pt", ckpt)
     out2 = MotionModel.load(tmp_path / "copy.pt", body=anny_body).net(WindowInputs.from_dict(batch))
     assert torch.equal(out1.translation, out2.translation)
     assert torch.equal(out1.vertex_offsets, out2.vertex_offsets)
+    assert torch.equal(out1.contact_logits, out2.contact_logits)
     with pytest.raises(ValueError, match="holds a 'mnet' network, not 'gnet'"):
         GoalGraspModel.load(tmp_path / "copy.pt")
     with pytest.raises(FileNotFoundError, match="goalgrasp train mnet"):
