@@ -35,6 +35,7 @@ from goalgrasp.body import BodyModel
 from goalgrasp.features import (
     GoalContext,
     MNetFeatureConfig,
+    foot_positions,
     region_positions,
     repeat_rest,
     window_inputs,
@@ -74,8 +75,7 @@ class MotionModel:
         self.bps = bps
         self.features = features
         self.hand = region_positions(body, body.regions.right_hand_sample)
-        self.feet = (region_positions(body, body.regions.right_foot),
-                     region_positions(body, body.regions.left_foot))
+        self.feet = foot_positions(body)
 
     @classmethod
     def load(cls, path: str | Path | None = None, body: BodyModel | None = None,

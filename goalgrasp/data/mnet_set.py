@@ -77,6 +77,7 @@ from goalgrasp.features import (
     body_frame,
     directions_to_frame,
     foot_contacts,
+    foot_positions,
     goal_bps,
     object_centre_local,
     points_to_frame,
@@ -344,8 +345,7 @@ class MNetWindowDataset(ShardedSplit):
             raise ValueError(f"no {split!r} motions in {str(root)!r}; splits there: "
                              f"{splits}.")
         self.hand = region_positions(body, body.regions.right_hand_sample)
-        self.feet = (region_positions(body, body.regions.right_foot),
-                     region_positions(body, body.regions.left_foot))
+        self.feet = foot_positions(body)
         self.noise = noise if noise is not None and noise.active else None
         self.body = body
         self._windows: list[tuple[torch.Tensor, torch.Tensor]] = []
@@ -407,7 +407,7 @@ class MNetWindowDataset(ShardedSplit):
                            object_centre=t["object_centre"][seq])
         h_rot, h_trans, h_verts = rot[hist], trans[hist], verts[hist]
         if self.noise is not None:
-            h_rot, h_trans, h_verts = self._perturb(hist, h_rot, h_trans, h_verts,
+            h_rot, h_trans, h_verts = self._perturb(hist, seq, h_rot, h_trans, h_verts,
                                                     t["shape"][seq])
         inputs, R, origin = window_inputs(h_rot[:, 1:], h_trans[:, 1:], h_verts[:, -2],
                                           h_verts[:, -1], t["shape"][seq], goal, self.hand, cfg,
@@ -422,12 +422,15 @@ class MNetWindowDataset(ShardedSplit):
         return {**inputs.to_dict(), **targets}
 
     @torch.no_grad()
-    def _perturb(self, hist: torch.Tensor, rot: torch.Tensor, trans: torch.Tensor,
-                 verts: torch.Tensor, shape: torch.Tensor
+    def _perturb(self, hist: torch.Tensor, seq: torch.Tensor, rot: torch.Tensor,
+                 trans: torch.Tensor, verts: torch.Tensor, shapes: torch.Tensor
                  ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """The window frames ``hist`` (B, P + 1) (rotations (B, P + 1, J, 3, 3), root positions
-        (B, P + 1, 3), body-sample vertices (B, P + 1, N, 3), world) with the input noise
-        (module docstring) on all but the current, last one; the vertices skinned again."""
+        (B, P + 1, 3), body-sample vertices (B, P + 1, N, 3), world; of the sequences ``seq``
+        (B,) whose shapes are ``shapes`` (B, S)) with the input noise (module docstring) on all
+        but the current, last one. The vertices the inputs read are skinned again: all of
+        the frame before the current (velocities) and, with contacts, the feet of the earlier
+        ones; the others keep their stored positions."""
         cfg, body = self.noise, self.body
         batch, slots, joints = rot.shape[:3]
         rv = torch.randn(batch, slots, joints, 3) * cfg.rotation
@@ -439,12 +442,29 @@ class MNetWindowDataset(ShardedSplit):
         moved = (rv.flatten(2).abs().amax(-1) > 0) | (dt.abs().amax(-1) > 0)
         rot = torch.where(moved[..., None, None, None], rot @ roma.rotvec_to_rotmat(rv), rot)
         trans = trans + dt
+        verts = verts.clone()
         dev, dtype = body.device, body.dtype
-        rest = body.rest(shape.to(dev, dtype), body.regions.body_sample.to(dev))
-        posed = body.pose(repeat_rest(rest, slots), rot.flatten(0, 1).to(dev, dtype),
-                          trans.flatten(0, 1).to(dev, dtype)).vertices
-        posed = posed.float().cpu().reshape(verts.shape)
-        return rot, trans, torch.where(moved[..., None, None], posed, verts)
+        unique, rows = torch.unique(seq, return_inverse=True)
+        first = torch.zeros(len(unique), dtype=torch.long).scatter_(
+            0, rows, torch.arange(batch))
+        sample = body.regions.body_sample.to(dev)
+        feet = torch.cat(self.feet)
+        parts = [(slots - 2, sample, slice(None))]  # the frame before the current: all
+        if self.config.contacts and slots > 2:
+            parts.append((slice(0, slots - 2), sample[feet.to(dev)], feet))
+        for slot, ids, cols in parts:
+            r, t = rot[:, slot], trans[:, slot]
+            times = 1 if isinstance(slot, int) else r.shape[1]
+            rest = repeat_rest(body.rest(shapes[first].to(dev, dtype), ids), times,
+                               rows.to(dev))
+            posed = body.pose(rest, r.reshape(-1, joints, 3, 3).to(dev, dtype),
+                              t.reshape(-1, 3).to(dev, dtype)).vertices.float().cpu()
+            posed = posed.reshape(batch, times, -1, 3)
+            keep = moved[:, slot].reshape(batch, times)[..., None, None]
+            view = verts[:, slot].reshape(batch, times, verts.shape[2], 3)
+            view[:, :, cols] = torch.where(keep, posed, view[:, :, cols])
+            verts[:, slot] = view.reshape(verts[:, slot].shape)
+        return rot, trans, verts
 
 
 def collate_windows(items: dict[str, torch.Tensor] | list[dict[str, torch.Tensor]]

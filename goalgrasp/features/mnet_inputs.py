@@ -32,9 +32,10 @@ leading B):
   rotation and position. The hand inputs alone do not say where the feet and the rest of the
   body must end, yet the roll-out must end at the GNet goal pose;
 - with ``contacts`` (our addition, issue 15; off in checkpoints that predate it):
-  ``past_contacts`` (P, 2), the soft foot contact (:func:`foot_contacts`, right foot then
-  left) of each past frame, and MNet also predicts the future frames' contacts. A network
-  that rolls a walk out for metres must know which foot stands;
+  ``past_contacts`` (P, 2), the soft foot contact (:func:`foot_contacts`, left foot then
+  right, like ``RetargetResult.contacts``) of each past frame, and MNet also predicts the
+  future frames' contacts. A network that rolls a walk out for metres must know which foot
+  stands;
 - ``current_rotations`` (J, 3, 3): the current frame's rotations (root in the frame), for
   composing the predictions (not a network input).
 
@@ -72,6 +73,7 @@ __all__ = [
     "MNetFeatureConfig",
     "WindowInputs",
     "foot_contacts",
+    "foot_positions",
     "goal_bps",
     "goal_context",
     "window_inputs",
@@ -138,7 +140,7 @@ class WindowInputs:
         goal_bps: (B, K, 3) goal-hand BPS vectors, meters.
         goal_offsets: (B, N, 3) body-sample vertices to the goal's, meters (``goal_body``).
         goal_root: (B, 9) goal root 6D rotation and position (``goal_body``).
-        past_contacts: (B, P, 2) foot contacts of the past frames, right then left, in
+        past_contacts: (B, P, 2) foot contacts of the past frames, left then right, in
             [0, 1] (``contacts``; :func:`foot_contacts`).
         current_rotations: (B, J, 3, 3) current rotations, root in the frame (not a network
             input; for composing the predictions).
@@ -257,6 +259,13 @@ def _falling_ramp(x: torch.Tensor, middle: float) -> torch.Tensor:
     return 1.0 - u * u * (3.0 - 2.0 * u)
 
 
+def foot_positions(body: BodyModel) -> tuple[torch.Tensor, torch.Tensor]:
+    """Positions of the left and the right foot's vertices within the body sample (the
+    ``feet`` of :func:`foot_contacts`)."""
+    return (region_positions(body, body.regions.left_foot),
+            region_positions(body, body.regions.right_foot))
+
+
 def foot_contacts(
     vertices: torch.Tensor,
     previous: torch.Tensor,
@@ -265,16 +274,15 @@ def foot_contacts(
     height: float = 0.04,
     speed: float = 0.5,
 ) -> torch.Tensor:
-    """(..., 2) soft contact of the right and the left foot (module docstring), in [0, 1].
+    """(..., 2) soft contact of the left and the right foot (module docstring), in [0, 1].
 
     Args:
         vertices: (..., N, 3) body-sample vertices of the frames, in a frame whose z is the
             height above the ground (the world, or a body frame), meters.
         previous: (..., N, 3) those of the frame before each (the frame itself where there is
             none: speed 0).
-        feet: positions of the right and the left foot's vertices within the body sample
-            (:func:`~goalgrasp.features.region_positions` of ``regions.right_foot`` and
-            ``regions.left_foot``).
+        feet: positions of each foot's vertices within the body sample
+            (:func:`foot_positions`: left, right).
         fps: frames per second.
         height, speed: ``contact_height`` (m) and ``contact_speed`` (m/s).
     """
@@ -316,7 +324,7 @@ def window_inputs(
         config: feature settings.
         past_vertices: (B, P + 1, N, 3) world body-sample vertices of the P past frames and of
             the frame before them (for their speeds), needed with ``config.contacts``.
-        feet: the right and left foot positions within the body sample (with ``contacts``).
+        feet: :func:`foot_positions` (with ``contacts``).
     Returns:
         ``(inputs, R, origin)``: the :class:`WindowInputs` (``goal_offsets`` and ``goal_root``
         only with ``config.goal_body``) and the current body frame (B, 3, 3), (B, 3).

@@ -114,7 +114,7 @@ class MNetOutput:
         translation: (B, F, 3) root translation change.
         vertex_offsets: (B, F, N, 3) body-sample vertex offsets from the current frame.
         hand_offsets: (B, F, H, 3) change of the hand-to-goal vectors from the current frame.
-        contact_logits: (B, F, 2) logits of the future foot contacts (right, left; sigmoid
+        contact_logits: (B, F, 2) logits of the future foot contacts (left, right; sigmoid
             gives :func:`~goalgrasp.features.foot_contacts`), or None without ``contacts``.
     """
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
 import pytest
 import torch
 
@@ -25,8 +26,8 @@ from goalgrasp.features import (
     GoalContext,
     body_frame,
     foot_contacts,
+    foot_positions,
     goal_context,
-    region_positions,
     repeat_rest,
     window_inputs,
 )
@@ -43,18 +44,13 @@ from goalgrasp.train.mnet import (
     build_mnet,
     output_statistics,
 )
-from tests.conftest import assert_close
+from tests.conftest import SHARED_DATA, assert_close
 from tests.models.test_mnet import FEATS, TINY, make_motion
 
 CFEATS = dataclasses.replace(FEATS, contacts=True)
 NOISE = MNetInputNoise(rotation=0.03, translation=0.01)
 
 pytestmark = pytest.mark.usefixtures("one_thread")
-
-
-def feet_of(body):
-    return (region_positions(body, body.regions.right_foot),
-            region_positions(body, body.regions.left_foot))
 
 
 @pytest.fixture(scope="module")
@@ -77,7 +73,7 @@ def test_a_planted_foot_reads_one_and_a_swinging_one_zero(anny_body):
     shape = body.default_shape()
     rot, trans = standing_pose(body, shape, torch.zeros(1, 2), torch.tensor([0.0]))
     still = body(rot, trans, shape, body.regions.body_sample).vertices[0]
-    right, left = feet_of(body)
+    left, right = foot_positions(body)
     frames = []
     for k in range(13):
         s = k / 12
@@ -87,20 +83,40 @@ def test_a_planted_foot_reads_one_and_a_swinging_one_zero(anny_body):
         frames.append(v)
     verts = torch.stack(frames)
     prev = torch.cat([verts[:1], verts[:-1]])
-    c = foot_contacts(verts, prev, (right, left), 30.0)
+    c = foot_contacts(verts, prev, (left, right), 30.0)
     assert c.shape == (13, 2) and float(c.min()) >= 0.0 and float(c.max()) <= 1.0
-    assert float(c[:, 0].min()) > 0.99  # the planted right foot
-    assert float(c[3:10, 1].max()) < 0.01  # the left one mid-swing
-    assert float(c[0, 1]) > 0.99  # before it leaves (speed 0)
+    assert float(c[:, 1].min()) > 0.99  # the planted right foot
+    assert float(c[3:10, 0].max()) < 0.01  # the left one mid-swing
+    assert float(c[0, 0]) > 0.99  # before it leaves (speed 0)
     slide = still.clone()
     slide[left, 0] += 0.05  # 1.5 m/s along the ground
     lifted = still.clone()
     lifted[left, 2] += 0.10
     c2 = foot_contacts(torch.stack([slide, lifted]), torch.stack([still, lifted]),
-                       (right, left), 30.0)
-    assert float(c2[:, 1].max()) < 0.01 and float(c2[:, 0].min()) > 0.99
+                       (left, right), 30.0)
+    assert float(c2[:, 0].max()) < 0.01 and float(c2[:, 1].min()) > 0.99
     with pytest.raises(ValueError, match="must be > 0"):
-        foot_contacts(verts, prev, (right, left), 30.0, height=0.0)
+        foot_contacts(verts, prev, (left, right), 30.0, height=0.0)
+
+
+def test_contacts_of_a_real_walk_match_its_planted_feet(anny_body):
+    """CMU 02_01 retargeted onto Anny: the contacts (above 0.5) agree with the clip's own
+    planted frames on at least 90 % of the frames, for each foot, and a foot is down in
+    nearly every frame (walking has no flight)."""
+    path = SHARED_DATA / "mocap" / "cmu_bvh" / "02_01.bvh"
+    if not path.is_file():
+        pytest.skip(f"shared data not found at {path} (lay ../shared beside the checkout)")
+    from goalgrasp.data.mocap.skeleton import read_cmu_bvh
+    from goalgrasp.synth.mocap_retarget import retarget_clip
+
+    res = retarget_clip(read_cmu_bvh(path), anny_body)
+    v = anny_body(res.rotations, res.translation, res.shape[None],
+                  anny_body.regions.body_sample).vertices
+    c = foot_contacts(v, torch.cat([v[:1], v[:-1]]), foot_positions(anny_body), res.fps)
+    down = c.numpy() > 0.5
+    agree = (down == np.asarray(res.contacts, bool)).mean(0)
+    assert agree.min() >= 0.9, agree
+    assert down.any(1).mean() >= 0.95 and (down[:, 0] != down[:, 1]).mean() > 0.5
 
 
 # --- windows and roll-out ---------------------------------------------------------------------
