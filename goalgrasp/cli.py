@@ -59,6 +59,13 @@ def _add_placement(parser: argparse.ArgumentParser) -> None:
                         "(default: facing the object)")
 
 
+def _add_support(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--support", default="table", metavar="SUPPORT",
+                        help="what the object rests on: table (default: a table whose top is "
+                        "the object's bottom, on the side away from the start), none, "
+                        "box:W,D,H (meters) or a mesh file (docs/support.md)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="goalgrasp",
@@ -158,6 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gnet", type=Path, default=None, help="a GNet checkpoint (default: shipped)")
     p.add_argument("--mnet", type=Path, default=None, help="an MNet checkpoint (default: shipped)")
     p.add_argument("--out", required=True, type=Path, help="output folder")
+    _add_support(p)
     _add_common(p)
 
     p = sub.add_parser("grasp", help="goal grasps of a placed object by GNet (default weights)")
@@ -168,6 +176,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--weights", type=Path, default=None,
                    help="a GNet checkpoint (default: the shipped goalgrasp/weights/gnet_anny.pt)")
     p.add_argument("--out", required=True, type=Path, help="output folder")
+    _add_support(p)
     _add_common(p)
 
     p = sub.add_parser("pose", help="write the default body standing before a placed object")
@@ -297,7 +306,8 @@ def _cmd_generate(args: argparse.Namespace) -> None:
             else create_body("anny"))
     motions = generate(obj, obj_position, math.radians(args.object_yaw), start_position=start,
                        start_heading=heading, samples=args.samples, seed=args.seed, body=body,
-                       gnet=args.gnet, mnet=args.mnet, progress=not args.quiet)
+                       gnet=args.gnet, mnet=args.mnet, progress=not args.quiet,
+                       support=args.support)
     writers = {
         "npz": lambda path, m: save_motion(path, m),
         "glb": lambda path, m: write_glb(path, m, body),
@@ -325,26 +335,23 @@ def _cmd_grasp(args: argparse.Namespace) -> None:
 
     from goalgrasp.export import write_glb
     from goalgrasp.goal_grasp import GoalGraspModel
-    from goalgrasp.motion import Motion, save_motion
+    from goalgrasp.motion import save_motion
+    from goalgrasp.pipeline import grasp
 
     if args.samples < 1:
         raise ValueError(f"--samples must be at least 1, got {args.samples}")
     obj = _load_cli_object(args.object, args.object_units)
     obj_position = np.asarray(args.object_position or (0.6, 0.0, 0.8), dtype=np.float64)
     start = args.start_position or _default_start(obj_position)
-    model = GoalGraspModel.load(args.weights)
-    grasps = model.sample(obj, obj_position, math.radians(args.object_yaw), start_position=start,
-                          n=args.samples, seed=args.seed, refine=not args.no_refine)
+    motions = grasp(obj, obj_position, math.radians(args.object_yaw), start_position=start,
+                    samples=args.samples, seed=args.seed, refine=not args.no_refine,
+                    gnet=(model := GoalGraspModel.load(args.weights)), support=args.support)
     with _staging(args.out) as stage:
-        for i in range(len(grasps)):
-            name = "grasp" if len(grasps) == 1 else f"grasp_{i:03d}"
-            motion = Motion.from_parameters(
-                model.body, grasps.rotations[i:i + 1], grasps.translation[i:i + 1],
-                grasps.shape[i], obj, 0, object_pose=grasps.object_poses[i].numpy(),
-                meta={"source": "GNet", "refined": grasps.refined, "seed": args.seed})
+        for i, motion in enumerate(motions):
+            name = "grasp" if len(motions) == 1 else f"grasp_{i:03d}"
             save_motion(stage / f"{name}.npz", motion)
             write_glb(stage / f"{name}.glb", motion, model.body)
-    sys.stdout.write(f"wrote {len(grasps)} goal grasp(s) to {args.out} (.npz in the motion "
+    sys.stdout.write(f"wrote {len(motions)} goal grasp(s) to {args.out} (.npz in the motion "
                      "format, one frame; .glb to view)\n")
 
 

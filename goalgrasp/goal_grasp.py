@@ -33,6 +33,7 @@ from goalgrasp.objects import BPSBasis, ObjectMesh, ObjectSurface, place_object,
 from goalgrasp.objects.sdf_grid import SDFGrid
 from goalgrasp.refine.gnet_refine import GNetRefineConfig, refine_grasps
 from goalgrasp.refine.hand_contact import FingerSettleConfig, settle_fingers
+from goalgrasp.refine.support_term import SupportDistance
 
 __all__ = ["DEFAULT_WEIGHTS", "GoalGrasps", "GoalGraspModel"]
 
@@ -170,6 +171,7 @@ class GoalGraspModel:
         seed: int = 0,
         refine: bool = True,
         refine_config: GNetRefineConfig | None = None,
+        support: SupportDistance | None = None,
     ) -> GoalGrasps:
         """``n`` goal grasps of one placed object for one body, world frame.
 
@@ -185,6 +187,9 @@ class GoalGraspModel:
             seed: seed of the latent draws (same seed, same grasps).
             refine: run the refinement.
             refine_config: refinement settings (default: the model's).
+            support: world-frame signed distance to the support (e.g.
+                :meth:`goalgrasp.objects.support.Support.signed_distance`) for the
+                refinement's support term, or None.
         """
         if n < 1:
             raise ValueError(f"n must be >= 1, got {n}.")
@@ -208,7 +213,7 @@ class GoalGraspModel:
             shape.expand(n, -1),
             torch.as_tensor(direction.reshape(1, 2), dtype=torch.float32, device=dev)
             .expand(n, 2),
-            seed=seed, refine=refine, refine_config=refine_config)
+            seed=seed, refine=refine, refine_config=refine_config, support=support)
 
     @torch.no_grad()
     def _decode(self, objects, frame_poses, centre_f, shape, generator):
@@ -234,6 +239,7 @@ class GoalGraspModel:
         seed: int = 0,
         refine: bool = True,
         refine_config: GNetRefineConfig | None = None,
+        support: SupportDistance | None = None,
     ) -> GoalGrasps:
         """One grasp per item of a batch whose objects, bodies and approaches may all differ.
 
@@ -244,6 +250,8 @@ class GoalGraspModel:
             approach: (B, 2) horizontal directions from the person towards each object.
             seed: seed of the latent draws.
             refine: run the refinement; refine_config: its settings.
+            support: world-frame signed distance to the support (points (..., P, 3) ->
+                (..., P)), or None.
         """
         dev = self.device
         poses = object_poses.to(device=dev, dtype=torch.float32)
@@ -261,9 +269,17 @@ class GoalGraspModel:
         terms: dict[str, torch.Tensor] = {}
         if refine:
             surfaces = [self.refine_surface(o) for o in objects]
+
+            def framed(points: torch.Tensor) -> torch.Tensor:
+                # Approach-frame points (B, ..., P, 3) to the world, then the support.
+                flat = points.reshape(len(R), -1, 3)
+                world = flat @ R.transpose(1, 2).to(flat.dtype) + origin[:, None].to(flat.dtype)
+                return support(world.reshape(points.shape))
+
             res = refine_grasps(self.body, rot_f, trans_f, shape, out.hand_offsets,
                                 out.head_direction, surfaces, frame_poses,
-                                refine_config or self.refine_config)
+                                refine_config or self.refine_config,
+                                support=framed if support is not None else None)
             terms = res.after
             rot_ref, trans_ref = res.rotations, res.translation
             if self.settle_config is not None:

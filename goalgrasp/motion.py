@@ -28,7 +28,13 @@ key                        dtype, shape             meaning
 ``head_vertex_ids``        int64 (2,)               back and front of the head;
                                                     direction = v[front] - v[back]
 ``grasp_frame``            int64 ()                 frame at which the grasp is reached
+``support_vertices``       float32 (N, 3)           what the object rests on (a table), world
+                                                    frame, meters; (0, 3) for none
+``support_faces``          int32 (M, 3)             support triangles; (0, 3) for none
 =========================  =======================  =============================================
+
+The two support keys are optional on reading (files written before supports read as no
+support).
 
 Two keys beyond that table are written too: ``schema_version`` (int64 (),
 :data:`SCHEMA_VERSION`) and ``meta`` (str (), a JSON object: object name and source, seeds,
@@ -57,7 +63,7 @@ if TYPE_CHECKING:
     from goalgrasp.body.base import BodyModel
     from goalgrasp.objects import ObjectMesh, PlacedObject
 
-__all__ = ["SCHEMA_VERSION", "MOTION_KEYS", "Motion", "save_motion", "load_motion"]
+__all__ = ["SCHEMA_VERSION", "MOTION_KEYS", "OPTIONAL_KEYS", "Motion", "save_motion", "load_motion"]
 
 #: Version of the layout :func:`save_motion` writes.
 SCHEMA_VERSION = 1
@@ -67,6 +73,8 @@ MOTION_KEYS = (
     "shape", "body_model", "object_vertices", "object_faces", "object_pose",
     "right_hand_vertex_ids", "head_vertex_ids", "grasp_frame",
 )
+#: Keys written always but optional on reading (older files lack them).
+OPTIONAL_KEYS = ("support_vertices", "support_faces")
 _FLOATS = ("vertices", "joints", "rotations", "translation", "shape", "object_vertices",
            "object_pose")
 _INTS = ("faces", "parents", "object_faces", "right_hand_vertex_ids", "head_vertex_ids")
@@ -105,6 +113,9 @@ class Motion:
         head_vertex_ids: (2,) int64 back and front head vertex; direction = front - back.
         grasp_frame: index of the frame at which the grasp is reached.
         meta: JSON-able extras (object name and source, seed, metrics, ...).
+        support_vertices: (N, 3) float32 the support (e.g. a table), world frame, meters;
+            (0, 3) for none.
+        support_faces: (M, 3) int32 its triangles; (0, 3) for none.
     """
 
     fps: float
@@ -124,9 +135,13 @@ class Motion:
     head_vertex_ids: np.ndarray
     grasp_frame: int
     meta: dict[str, Any] = field(default_factory=dict)
+    support_vertices: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.float32))
+    support_faces: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.int32))
 
     def __post_init__(self) -> None:
         self.fps = float(self.fps)
+        self.support_vertices = _as_array(self.support_vertices, np.float32).reshape(-1, 3)
+        self.support_faces = _as_array(self.support_faces, np.int32).reshape(-1, 3)
         for name in _FLOATS:
             setattr(self, name, _as_array(getattr(self, name), np.float32))
         for name in _INTS:
@@ -195,6 +210,7 @@ class Motion:
         fps: float = 30.0,
         meta: dict[str, Any] | None = None,
         chunk: int = 64,
+        support: Any = None,
     ) -> Motion:
         """Build a motion from body-model parameters, skinning the full mesh per frame.
 
@@ -212,6 +228,7 @@ class Motion:
             fps: frames per second.
             meta: extras; ``object_name`` and ``object_source`` are added unless given.
             chunk: frames skinned per body-model call (bounds memory).
+            support: a :class:`~goalgrasp.objects.support.Support` (world frame) or None.
         Returns:
             The validated :class:`Motion`.
         """
@@ -265,6 +282,9 @@ class Motion:
             head_vertex_ids=regions.head_pair.cpu().numpy(), grasp_frame=int(grasp_frame),
             meta=extras,
         )
+        if support is not None:
+            motion.support_vertices = _as_array(support.vertices, np.float32).reshape(-1, 3)
+            motion.support_faces = _as_array(support.faces, np.int32).reshape(-1, 3)
         motion.validate("Motion.from_parameters")
         return motion
 
@@ -307,12 +327,14 @@ def _problem(m: Motion) -> str | None:
         ("object_pose", m.object_pose, (4, 4)), ("right_hand_vertex_ids",
                                                  m.right_hand_vertex_ids, ("K",)),
         ("head_vertex_ids", m.head_vertex_ids, (2,)),
+        ("support_vertices", m.support_vertices, ("N", 3)),
+        ("support_faces", m.support_faces, ("M", 3)),
     ]
     for name, array, expected in checks:
         message = _shape_problem(name, array, expected)
         if message:
             return message
-    for name in _FLOATS:
+    for name in (*_FLOATS, "support_vertices"):
         bad = int((~np.isfinite(getattr(m, name))).sum())
         if bad:
             return f"{name} holds {bad} NaN or infinite values"
@@ -323,6 +345,7 @@ def _problem(m: Motion) -> str | None:
         ("object_faces", m.object_faces, len(m.object_vertices), "vertices"),
         ("right_hand_vertex_ids", m.right_hand_vertex_ids, num_v, "vertices"),
         ("head_vertex_ids", m.head_vertex_ids, num_v, "vertices"),
+        ("support_faces", m.support_faces, len(m.support_vertices), "support vertices"),
     ):
         message = _index_problem(name, array, count, what)
         if message:
@@ -356,7 +379,7 @@ def _problem(m: Motion) -> str | None:
 
 # --- file I/O ----------------------------------------------------------------------------------
 def _arrays(m: Motion) -> dict[str, np.ndarray]:
-    arrays = {name: getattr(m, name) for name in MOTION_KEYS}
+    arrays = {name: getattr(m, name) for name in MOTION_KEYS + OPTIONAL_KEYS}
     arrays["fps"] = np.array(m.fps, dtype=np.float64)
     arrays["joint_names"] = np.array(m.joint_names, dtype=np.str_)
     arrays["body_model"] = np.array(m.body_model, dtype=np.str_)
@@ -435,6 +458,10 @@ def load_motion(path: str | os.PathLike[str]) -> Motion:
         if data["joint_names"].ndim != 1:
             raise ValueError(f"key 'joint_names' must have shape (J,), got "
                              f"{data['joint_names'].shape}")
+        _check_kind("support_vertices", data.get("support_vertices", np.zeros(0)), "fiu",
+                    "numeric")
+        _check_kind("support_faces", data.get("support_faces", np.zeros(0, np.int32)), "iu",
+                    "integer")
         meta: dict[str, Any] = {}
         if "meta" in data:
             _check_kind("meta", data["meta"], "U", "a JSON string")
@@ -448,6 +475,7 @@ def load_motion(path: str | os.PathLike[str]) -> Motion:
         fps=float(data["fps"]), body_model=str(data["body_model"][()]),
         joint_names=data["joint_names"].tolist(), grasp_frame=int(data["grasp_frame"]),
         meta=meta, **{key: data[key] for key in _FLOATS + _INTS},
+        **{key: data[key] for key in OPTIONAL_KEYS if key in data},
     )
     motion.validate(label=label)
     return motion

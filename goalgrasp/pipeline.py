@@ -32,12 +32,14 @@ from goalgrasp.goal_grasp import GoalGraspModel
 from goalgrasp.motion import Motion
 from goalgrasp.objects import ObjectMesh, place_object
 from goalgrasp.objects.catalogue import load_source
+from goalgrasp.objects.grasp_limits import hand_span, min_width
+from goalgrasp.objects.support import Support, make_support
 from goalgrasp.refine.foot_contact import FootPlantConfig, plant_feet
 from goalgrasp.refine.gnet_refine import GNetRefineConfig
 from goalgrasp.refine.mnet_refine import MNetRefineConfig, refine_motions
 from goalgrasp.rollout import MotionModel, RolloutConfig, rollout
 
-__all__ = ["START_DISTANCE", "generate", "resolve_start"]
+__all__ = ["START_DISTANCE", "check_graspable", "generate", "grasp", "resolve_start"]
 
 #: Default horizontal distance from the start position to the object's centre, meters.
 START_DISTANCE = 1.0
@@ -54,6 +56,23 @@ def _object(obj: ObjectMesh | str) -> ObjectMesh:
         return load_source(obj)
     raise TypeError(f"object must be an ObjectMesh, a built-in name or a mesh path, got "
                     f"{type(obj).__name__}.")
+
+
+def check_graspable(obj: ObjectMesh, body: BodyModel, shape: torch.Tensor) -> None:
+    """Refuse an object whose narrowest width (:func:`~goalgrasp.objects.grasp_limits.min_width`)
+    exceeds the body's hand span (:func:`~goalgrasp.objects.grasp_limits.hand_span`).
+
+    Args:
+        obj: the object (canonical frame); shape: (1, S) the body's shape.
+    Raises:
+        ValueError: one line naming the width and the limit.
+    """
+    width = min_width(obj.vertices)
+    span = float(hand_span(body, shape.to(body.device, body.dtype).reshape(1, -1))[0])
+    if width > span:
+        raise ValueError(f"object {obj.name!r} is {width:.3f} m across at its narrowest, wider "
+                         f"than one hand closes around ({span:.3f} m for this body); pass an "
+                         f"object with a part at most {span:.3f} m thick")
 
 
 def resolve_start(
@@ -157,6 +176,7 @@ def generate(
     refine_config: MNetRefineConfig | None = None,
     gnet_refine_config: GNetRefineConfig | None = None,
     plant_config: FootPlantConfig | None = None,
+    support: Support | str | Path | None = "table",
 ) -> list[Motion]:
     """Generate ``samples`` motions of a body walking up to an object and grasping it.
 
@@ -181,6 +201,11 @@ def generate(
             (:func:`goalgrasp.refine.foot_contact.plant_feet`; our addition to the paper).
         progress: show the roll-out's progress bar.
         rollout_config, refine_config, gnet_refine_config, plant_config: stage settings.
+        support: what the object rests on (:func:`goalgrasp.objects.support.make_support`):
+            ``"table"`` (default: a corpus-sized table under the object, on the side away
+            from the start), ``"none"``, ``"box:W,D,H"`` (meters), a mesh file path, or a
+            :class:`~goalgrasp.objects.support.Support`. The refinements keep the body out of
+            it; the motions carry it.
     Returns:
         ``samples`` :class:`~goalgrasp.motion.Motion` objects (30 fps, world frame); each
         ``meta`` holds the seed, the sample index, whether the roll-out reached the grasp
@@ -207,13 +232,16 @@ def generate(
     if shp.shape[1] != body_model.shape_dim:
         raise ValueError(f"shape must have {body_model.shape_dim} values for "
                          f"{body_model.name!r}, got {shp.shape[1]}.")
+    check_graspable(obj, body_model, shp)
     start_r, start_t = resolve_start(body_model, shp.to(body_model.device), centre,
                                      start_position, start_heading, start_pose)
+    sup = make_support(support, placed, start_t[:2].cpu().numpy())
+    distance = None if sup.empty else sup.signed_distance
     times: dict[str, float] = {}
     clock = time.perf_counter()
     goals = gnet.sample(obj, object_position, object_yaw, shape=shp[0],
                         start_position=start_t[:2].cpu().numpy(), n=samples, seed=seed,
-                        refine=refine, refine_config=gnet_refine_config)
+                        refine=refine, refine_config=gnet_refine_config, support=distance)
     times["gnet_s"] = time.perf_counter() - clock
     clock = time.perf_counter()
     shapes = shp.to(dev).expand(samples, -1).contiguous()
@@ -232,14 +260,14 @@ def generate(
     if refine:
         clock = time.perf_counter()
         ref = refine_motions(body_model, rot, trans, lengths, shapes, goal_r, goal_t,
-                             refine_config)
+                             refine_config, support=distance)
         rot, trans, lengths, start = ref.rotations, ref.translation, ref.lengths, ref.start
         times["mnet_refine_s"] = time.perf_counter() - clock
     clock = time.perf_counter()
     if refine and plant:
         # Our addition: pin the standing feet by moving the legs only (hand path kept).
         rot, trans = plant_feet(body_model, rot, trans, shapes, mnet.fps, plant_config,
-                                lengths=lengths)
+                                lengths=lengths, support=distance)
     times["foot_planting_s"] = time.perf_counter() - clock
     clock = time.perf_counter()
     motions = []
@@ -247,8 +275,9 @@ def generate(
         n = int(lengths[i])
         motions.append(Motion.from_parameters(
             body_model, rot[i, :n].float().cpu(), trans[i, :n].float().cpu(), shp[0], placed,
-            grasp_frame=n - 1, fps=mnet.fps,
-            meta={"seed": int(seed), "sample": i, "reached": bool(res.reached[i]),
+            grasp_frame=n - 1, fps=mnet.fps, support=sup,
+            meta={"support": sup.source, "seed": int(seed), "sample": i,
+                  "reached": bool(res.reached[i]),
                   "stop_reason": res.stop_reason[i],
                   "mnet_steps": int(res.steps[i]), "rollout_frames": int(res.lengths[i]),
                   "refined": bool(refine), "refine_start": int(start[i]),
@@ -257,3 +286,44 @@ def generate(
     for m in motions:
         m.meta["stage_seconds"] = dict(times)
     return motions
+
+
+def grasp(
+    object: ObjectMesh | str,
+    object_position: Sequence[float],
+    object_yaw: float = 0.0,
+    start_position: Sequence[float] | None = None,
+    samples: int = 1,
+    seed: int = 0,
+    refine: bool = True,
+    gnet: GoalGraspModel | str | Path | None = None,
+    support: Support | str | Path | None = "table",
+) -> list[Motion]:
+    """``samples`` GNet goal grasps of a placed object, each a one-frame
+    :class:`~goalgrasp.motion.Motion` carrying the support (the ``goalgrasp grasp`` command).
+
+    Args:
+        object, object_position, object_yaw, start_position, samples, seed, support: as
+            :func:`generate` (the start only sets the approach direction, default -x).
+        refine: run the GNet refinement (with the support term).
+        gnet: a :class:`GoalGraspModel`, a checkpoint path, or None (shipped weights).
+    Raises:
+        ValueError: an object wider than a hand, a bad support (one line).
+    """
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+        raise ValueError(f"samples must be a positive int, got {samples!r}.")
+    model = gnet if isinstance(gnet, GoalGraspModel) else GoalGraspModel.load(gnet)
+    obj = _object(object)
+    check_graspable(obj, model.body, model.body.default_shape())
+    placed = place_object(obj, object_position, object_yaw)
+    start = (np.asarray(placed.centre[:2], np.float64) - [START_DISTANCE, 0.0]
+             if start_position is None else np.asarray(start_position, np.float64))
+    sup = make_support(support, placed, start)
+    grasps = model.sample(obj, object_position, object_yaw, start_position=start, n=samples,
+                          seed=seed, refine=refine,
+                          support=None if sup.empty else sup.signed_distance)
+    return [Motion.from_parameters(
+        model.body, grasps.rotations[i:i + 1], grasps.translation[i:i + 1], grasps.shape[i],
+        placed, 0, support=sup, meta={"source": "GNet", "refined": grasps.refined,
+                                      "seed": int(seed), "sample": i, "support": sup.source})
+        for i in range(samples)]

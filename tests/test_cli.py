@@ -110,3 +110,49 @@ def test_generate_bad_placements_are_one_line_errors(anny_body, tmp_path, capsys
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
     assert not out.exists() or not any(out.iterdir())
+
+
+@pytest.mark.parametrize("support, faces", [("table", 12), ("none", 0), ("box:1.0,0.6,0.75", 12),
+                                            ("mesh", 12)])
+def test_grasp_takes_each_support_form_and_writes_it(anny_body, tmp_path, support, faces):
+    import trimesh
+
+    from goalgrasp.motion import load_motion
+
+    mesh = support == "mesh"
+    if mesh:
+        support = str(tmp_path / "bench.obj")
+        trimesh.creation.box((1.0, 0.6, 0.75)).export(support)
+    out = tmp_path / "g"
+    assert main(["grasp", "--object", "bottle", "--object-position", "0.5", "0.0", "0.75",
+                 "--no-refine", "--support", support, "--out", str(out), "--quiet"]) == 0
+    motion = load_motion(out / "grasp.npz")
+    assert motion.support_faces.shape == (faces, 3) and motion.support_faces.dtype == np.int32
+    if faces:
+        assert motion.support_vertices[:, 2].max() == pytest.approx(0.75, abs=1e-5)
+        # The support is under the bottle; a table or box leaves the (-x) side free.
+        assert motion.support_vertices[:, 0].min() < 0.5 < motion.support_vertices[:, 0].max()
+        assert mesh or motion.translation[0, 0] < motion.support_vertices[:, 0].min()
+
+
+@pytest.mark.parametrize("support", ["box:1,1", "shelf", "box:1,0.6,0.5"])
+def test_bad_supports_are_one_line_errors(anny_body, tmp_path, capsys, support):
+    out = tmp_path / "o"
+    assert main(["grasp", "--object", "mug", "--support", support, "--no-refine",
+                 "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "support" in err
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_an_object_wider_than_a_hand_is_refused(anny_body, tmp_path, capsys):
+    import trimesh
+
+    path = tmp_path / "crate.obj"
+    trimesh.creation.box((0.4, 0.3, 0.3)).export(path)
+    for command in ("grasp", "generate"):
+        out = tmp_path / command
+        assert main([command, "--object", str(path), "--out", str(out), "--quiet"]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "0.300 m across" in err and "one hand" in err
+        assert not out.exists() or not any(out.iterdir())

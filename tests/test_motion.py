@@ -3,13 +3,21 @@ deterministic writes, one-line errors naming the bad key."""
 
 from __future__ import annotations
 
+import dataclasses
 import os
 
 import numpy as np
 import pytest
 import torch
 
-from goalgrasp.motion import MOTION_KEYS, SCHEMA_VERSION, Motion, load_motion, save_motion
+from goalgrasp.motion import (
+    MOTION_KEYS,
+    OPTIONAL_KEYS,
+    SCHEMA_VERSION,
+    Motion,
+    load_motion,
+    save_motion,
+)
 from goalgrasp.objects import builtin_object, place_object
 from tests.conftest import scripted_motion
 
@@ -59,7 +67,9 @@ def test_file_has_every_key_with_the_table_dtypes(tmp_path, motion):
     path = save_motion(tmp_path / "motion.npz", motion)
     with np.load(path, allow_pickle=False) as npz:
         data = {k: npz[k] for k in npz.files}
-    assert set(data) == set(MOTION_KEYS) | {"schema_version", "meta"}
+    assert set(data) == set(MOTION_KEYS) | set(OPTIONAL_KEYS) | {"schema_version", "meta"}
+    assert data["support_vertices"].dtype == np.float32 and data["support_vertices"].shape == (0, 3)
+    assert data["support_faces"].dtype == np.int32 and data["support_faces"].shape == (0, 3)
     t, v, j = motion.num_frames, motion.num_vertices, motion.num_joints
     expected = {
         "fps": (np.float64, ()), "vertices": (np.float32, (t, v, 3)),
@@ -102,6 +112,21 @@ def test_reads_a_file_with_only_the_table_keys(tmp_path, motion):
     np.savez(tmp_path / "plain.npz", **arrays)
     back = load_motion(tmp_path / "plain.npz")
     assert back.meta == {} and np.array_equal(back.vertices, motion.vertices)
+    assert back.support_vertices.shape == (0, 3) and back.support_faces.shape == (0, 3)
+
+
+def test_a_support_round_trips_and_bad_support_faces_are_named(tmp_path, motion):
+    from goalgrasp.objects.support import box_support
+
+    table = box_support((0.9, 0.0, 0.4), (0.8, 1.3, 0.8), 0.3, kind="table")
+    with_table = dataclasses.replace(motion, support_vertices=table.vertices,
+                                     support_faces=table.faces)
+    back = load_motion(save_motion(tmp_path / "t.npz", with_table))
+    assert np.array_equal(back.support_vertices, table.vertices)
+    assert np.array_equal(back.support_faces, table.faces) and back.support_faces.dtype == np.int32
+    broken = dataclasses.replace(with_table, support_faces=table.faces + 8)
+    with pytest.raises(ValueError, match="support_faces index"):
+        save_motion(tmp_path / "b.npz", broken)
 
 
 def _write_broken(tmp_path, motion, **changes):

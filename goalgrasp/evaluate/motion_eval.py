@@ -13,6 +13,8 @@ Per motion (:func:`motion_metrics`; units in the names):
 - ``max_vertex_speed_m_s``: the fastest vertex between two frames (jumps);
 - ``n_steps``: footfalls (:func:`goalgrasp.metrics.gait.gait_figures`), ``start_distance_m``
   (horizontal, from the start root to the object centre) and ``steps_per_m``;
+- ``support_penetration_mm``: the deepest body vertex inside the support over the whole
+  motion, and ``support_ok`` (at most :data:`SUPPORT_TOLERANCE_MM`; true with no support);
 - ``duration_s``; ``reached`` (the roll-out reached the grasp by itself) when ``meta`` says.
 
 :func:`evaluate_motions` averages them over motions (``holds_pct``: percent holding);
@@ -46,12 +48,17 @@ from goalgrasp.metrics import (
 )
 from goalgrasp.motion import Motion
 from goalgrasp.objects import ObjectSurface
+from goalgrasp.objects.support import mesh_support, support_depth
 
 if TYPE_CHECKING:
     from goalgrasp.refine.mnet_refine import MNetRefineConfig
     from goalgrasp.rollout import MotionModel, RolloutConfig
 
-__all__ = ["evaluate_motions", "evaluate_rollouts", "motion_metrics", "motion_table"]
+__all__ = ["SUPPORT_TOLERANCE_MM", "evaluate_motions", "evaluate_rollouts", "motion_metrics",
+           "motion_table"]
+
+#: Deepest a body vertex may go into the support over a motion, mm (issue 15).
+SUPPORT_TOLERANCE_MM = 10.0
 
 
 def motion_metrics(motion: Motion, body: BodyModel | None = None,
@@ -108,6 +115,10 @@ def motion_metrics(motion: Motion, body: BodyModel | None = None,
         "steps_per_m": gait["n_steps"] / distance if distance > 1e-6 else math.nan,
         "duration_s": motion.duration,
     }
+    support = mesh_support(motion.support_vertices, motion.support_faces)
+    depth_mm = float(support_depth(support, motion.vertices).max()) * 1000.0
+    out["support_penetration_mm"] = depth_mm
+    out["support_ok"] = depth_mm <= SUPPORT_TOLERANCE_MM
     if "reached" in motion.meta:
         out["reached"] = bool(motion.meta["reached"])
     return out
@@ -129,7 +140,7 @@ def evaluate_motions(motions: Sequence[Motion], body: BodyModel | None = None
     summary: dict[str, Any] = {"motions": len(rows)}
     for key in rows[0]:
         values = [r[key] for r in rows if key in r]
-        if key in ("holds", "reached"):
+        if key in ("holds", "reached", "support_ok"):
             summary[f"{key}_pct"] = 100.0 * float(np.mean(values))
         else:
             summary[key] = float(np.nanmean(values)) if not all(

@@ -47,6 +47,8 @@ __all__ = ["write_glb", "glb_bytes", "BODY_COLOR", "OBJECT_COLOR"]
 
 BODY_COLOR = (0.85, 0.66, 0.55)
 OBJECT_COLOR = (0.25, 0.45, 0.8)
+#: Colour of the support (a table), as the corpus pictures draw tables.
+SUPPORT_COLOR = (0.62, 0.5, 0.4)
 
 _FLOAT, _UBYTE, _USHORT, _UINT = 5126, 5121, 5123, 5125
 _ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
@@ -188,25 +190,36 @@ def glb_bytes(motion: Motion, body: BodyModel, *, max_influences: Literal[4, 8] 
         nodes.append(node)
     nodes.append({"name": "body", "mesh": 0, "skin": 0})
     nodes.append({"name": str(motion.meta.get("object_name", "object")), "mesh": 1})
+    meshes = [
+        {"name": "body", "primitives": [{"attributes": attributes, "indices": body_indices,
+                                         "material": 0, "mode": 4}]},
+        {"name": "object", "primitives": [{"attributes": {"POSITION": obj_pos},
+                                           "indices": obj_indices, "material": 1, "mode": 4}]},
+    ]
+    materials = [_material("body", body_color, False), _material("object", object_color, True)]
+    roots = [0, num_j, num_j + 1]
+    if len(motion.support_faces):  # the support, fixed in the world like the object
+        sup_v = (motion.support_vertices.astype(np.float64) @ c.T).astype(np.float32)
+        sup_pos = b.accessor(sup_v, _ARRAY_BUFFER, bounds=True)
+        sup_idx = b.accessor(_indices(motion.support_faces, len(sup_v)), _ELEMENT_ARRAY_BUFFER)
+        meshes.append({"name": "support", "primitives": [{"attributes": {"POSITION": sup_pos},
+                                                          "indices": sup_idx, "material": 2,
+                                                          "mode": 4}]})
+        materials.append(_material("support", SUPPORT_COLOR, True))
+        nodes.append({"name": "support", "mesh": 2})
+        roots.append(num_j + 2)
     gltf = {
         "asset": {"version": "2.0", "generator": f"goalgrasp {__version__}",
                   "extras": {"fps": motion.fps, "frames": frames,
                              "grasp_frame": motion.grasp_frame, "body_model": motion.body_model,
                              "axes": "y-up; glTF (x, y, z) = goalgrasp z-up world (x, z, -y)"}},
         "scene": 0,
-        "scenes": [{"name": "motion", "nodes": [0, num_j, num_j + 1]}],
+        "scenes": [{"name": "motion", "nodes": roots}],
         "nodes": nodes,
         "skins": [{"name": "skeleton", "joints": list(range(num_j)), "skeleton": 0,
                    "inverseBindMatrices": ibm_acc}],
-        "meshes": [
-            {"name": "body", "primitives": [{"attributes": attributes, "indices": body_indices,
-                                             "material": 0, "mode": 4}]},
-            {"name": "object", "primitives": [{"attributes": {"POSITION": obj_pos},
-                                               "indices": obj_indices, "material": 1,
-                                               "mode": 4}]},
-        ],
-        "materials": [_material("body", body_color, False),
-                      _material("object", object_color, True)],
+        "meshes": meshes,
+        "materials": materials,
         "animations": [{"name": "motion", "samplers": samplers, "channels": channels}],
         "accessors": b.accessors,
         "bufferViews": b.views,

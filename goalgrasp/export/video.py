@@ -41,6 +41,8 @@ __all__ = ["write_video", "render_frames", "default_camera", "hand_camera", "ins
            "find_ffmpeg", "HAND_INSET"]
 
 SKIN, OBJECT = (0.85, 0.66, 0.55), (0.25, 0.45, 0.8)
+#: Colour of the support (a table), as the corpus pictures draw tables (``render.box_item``).
+SUPPORT = (0.62, 0.5, 0.4)
 #: Width and height of the hand-view inset as a fraction of the frame's.
 HAND_INSET = 0.36
 _BORDER, _BORDER_RGB = 2, (60, 60, 60)  # inset border: pixels, colour
@@ -135,12 +137,15 @@ def render_frames(motion: Motion, camera: Camera, *, supersample: int = 1,
             raise ValueError(f"the hand camera is {hand.width}x{hand.height} pixels but the "
                              f"inset of a {camera.width}x{camera.height} frame holds at most "
                              f"{fits[0]}x{fits[1]}; build it with size=inset_size(...).")
-    obj = MeshItem(motion.object_vertices, motion.object_faces, OBJECT, smooth=False)
+    scene = [MeshItem(motion.object_vertices, motion.object_faces, OBJECT, smooth=False)]
+    if len(motion.support_faces):
+        scene.append(MeshItem(motion.support_vertices, motion.support_faces.astype(np.int64),
+                              SUPPORT, smooth=False))
     for t in range(motion.num_frames):
         body = MeshItem(motion.vertices[t], motion.faces, SKIN, cull_back=True)
-        image = render([body, obj], camera, ground=ground, supersample=supersample)
+        image = render([body, *scene], camera, ground=ground, supersample=supersample)
         if hand is not None:
-            inset = render([body, obj], hand, ground=ground, supersample=supersample)
+            inset = render([body, *scene], hand, ground=ground, supersample=supersample)
             image = _paste_inset(image, inset)
         yield image
 

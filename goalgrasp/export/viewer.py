@@ -107,6 +107,10 @@ def viewer_data(motion: Motion, *, title: str | None = None, compress: bool = Tr
             "vertices": _b64(motion.object_vertices.astype(le + "f4").tobytes(), compress),
             "faces": _b64(motion.object_faces.astype(le + "u4").tobytes(), compress),
         },
+        "support": {
+            "vertices": _b64(motion.support_vertices.astype(le + "f4").tobytes(), compress),
+            "faces": _b64(motion.support_faces.astype(le + "u4").tobytes(), compress),
+        },
         "view": _view(motion),
     }
 

@@ -9,6 +9,8 @@ angles, inside the joint limits) for it over all frames at once, with a smoothne
 pull towards the original angles. The root and the upper body are not touched, so the hand's
 path and the grasp stay exactly as they were. The first frame (the start pose) is kept;
 the last one's legs may move, so that the final stance stands where the feet landed.
+With a support, a support term keeps the leg vertices that come near it out of it
+(:mod:`goalgrasp.refine.support_term`).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import torch
 from goalgrasp.body.base import BodyModel
 from goalgrasp.body.limits import joint_limits
 from goalgrasp.features import repeat_rest
+from goalgrasp.refine.support_term import SupportDistance, support_candidates, support_penalty
 
 __all__ = ["FootPlantConfig", "foot_contacts_of", "leg_joint_ids", "plant_feet"]
 
@@ -42,6 +45,7 @@ class FootPlantConfig:
     prior: float = 1.0         #: per rad^2 away from the original leg angles
     smooth: float = 100.0      #: per rad^2 of leg angle acceleration (per frame^2)
     limits: float = 1e3        #: per rad^2 beyond the joint limits
+    support: float = 20.0      #: per meter of summed vertex depth inside the support
 
 
 def leg_joint_ids(body: BodyModel) -> torch.Tensor:
@@ -146,6 +150,7 @@ def plant_feet(
     fps: float = 30.0,
     config: FootPlantConfig | None = None,
     lengths: torch.Tensor | None = None,
+    support: SupportDistance | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Motions with planted feet; the translation is returned unchanged.
 
@@ -157,6 +162,8 @@ def plant_feet(
         fps: frame rate.
         config: contact detection and solve settings.
         lengths: (B,) valid frames per motion (default: all T).
+        support: world-frame signed distance to the support (points (..., P, 3) -> (..., P)),
+            or None (no support term).
     Returns:
         rotations and translation of the input's shapes.
     """
@@ -178,7 +185,13 @@ def plant_feet(
     soles = [regions.left_sole[::3], regions.right_sole[::3]]
     ids = torch.cat(soles).unique()
     pos = [torch.searchsorted(ids, s.contiguous()) for s in soles]
-    rest = body.rest(shape.expand(batch, -1) if shape.shape[0] == 1 else shape, vertex_ids=ids)
+    n_sole = len(ids)
+    shapes = shape.expand(batch, -1) if shape.shape[0] == 1 else shape
+    if support is not None and cfg.support > 0:
+        near = support_candidates(body, shapes.to(dtype), rot_in, trans_in, support, cap=400,
+                                  stride=3)
+        ids = torch.cat([ids, near.to(ids.device)])
+    rest = body.rest(shapes, vertex_ids=ids)
     flat_r, flat_t = rot_in.flatten(0, 1), trans_in.flatten(0, 1)
     with torch.no_grad():
         v0 = body.pose(repeat_rest(rest, frames), flat_r, flat_t).vertices
@@ -212,6 +225,9 @@ def plant_feet(
             loss = loss + cfg.feet * (weights[f] * err).sum()
             below = v[:, :, pos[f], 2].clamp(max=0).square().sum(-1)
             loss = loss + cfg.ground * (valid * below).sum()
+        if len(ids) > n_sole:
+            inside = support_penalty(support(v[:, :, n_sole:]))              # (B, T)
+            loss = loss + cfg.support * (inside * free[..., 0, 0]).sum()
         loss = loss + cfg.prior * (delta * free).square().sum()
         acc = angles[:, 2:] - 2 * angles[:, 1:-1] + angles[:, :-2]
         loss = loss + cfg.smooth * (acc * free[:, 1:-1] * inner).square().sum()

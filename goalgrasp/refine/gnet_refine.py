@@ -17,7 +17,9 @@ summed over the batch, so each grasp's optimisation is independent of the batch 
 - **translation**: squared distance of the root to the prediction;
 - **ground**: |height| of the lowest sole vertex (the soles touch z = 0);
 - **penetration** (our addition; weight 0 turns it off): the summed depth of the
-  right-hand-sample vertices inside the object.
+  right-hand-sample vertices inside the object;
+- **support** (our addition, with a support): the summed depth of the body vertices near the
+  support past a 3 mm margin (:mod:`goalgrasp.refine.support_term`).
 
 Adam, lr 5e-3, 200 iterations by default (every weight in :class:`GNetRefineConfig`). Only the
 needed vertices are skinned (right-hand sample, head pair, soles). Objects may differ per
@@ -37,6 +39,7 @@ from goalgrasp._checks import check_shape
 from goalgrasp.body import BodyModel
 from goalgrasp.features import head_direction, interaction_attention
 from goalgrasp.objects import ObjectSurface, PosedSurfaces, SDFGrid
+from goalgrasp.refine.support_term import SupportDistance, support_candidates, support_penalty
 from goalgrasp.rotations import rot6d_to_rotmat, rotmat_to_6d
 
 __all__ = ["GNetRefineConfig", "GNetRefineResult", "refine_grasps"]
@@ -67,6 +70,8 @@ class GNetRefineConfig:
     (not in the paper; 0 turns it off, see docs/gnet.md for the measured trade-off)."""
     attention: float = 5.0
     """w of exp(-w |d_pred|), per meter."""
+    support: float = 20.0
+    """Weight of the summed depth of body vertices inside the support, per meter (0: off)."""
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -102,6 +107,7 @@ def refine_grasps(
     surfaces: ObjectSurface | SDFGrid | Sequence[ObjectSurface | SDFGrid],
     object_poses: torch.Tensor | None = None,
     config: GNetRefineConfig | None = None,
+    support: SupportDistance | None = None,
 ) -> GNetRefineResult:
     """Refine a batch of GNet grasps (module docstring).
 
@@ -119,6 +125,8 @@ def refine_grasps(
             world frame with identity poses).
         object_poses: (B, 4, 4) object-to-world transforms (None: identity).
         config: weights and schedule.
+        support: signed distance to the support in the grasps' frame (points (B, ..., P, 3)
+            -> (B, ..., P), negative inside), or None (no support term).
     Returns:
         :class:`GNetRefineResult`.
     """
@@ -138,6 +146,11 @@ def refine_grasps(
     posed = PosedSurfaces(surfaces, object_poses.to(dtype=dtype, device=device))
 
     ids = torch.cat([regions.right_hand_sample, regions.head_pair, regions.soles]).to(device)
+    n_fixed = len(ids)
+    if support is not None and cfg.support > 0:
+        near = support_candidates(body, shape.to(dtype), rotations[:, None].detach(),
+                                  translation[:, None].detach(), support)
+        ids = torch.cat([ids, near.to(device)])
     with torch.no_grad():
         rest = body.rest(shape.to(dtype), ids)
     hand_w = torch.ones(body.num_joints, dtype=dtype, device=device) * cfg.pose
@@ -159,18 +172,21 @@ def refine_grasps(
         near = posed.nearest(verts[:, :n_hand])
         off, sd = near.offsets, near.signed_distances
         head = head_direction(verts[:, n_hand:n_hand + 2], torch.tensor([0, 1]))
-        return {
+        out = {
             "offsets": (att * (off - target_off).abs()).mean(dim=(1, 2)),
             "head": (head - target_head).abs().mean(-1),
             "pose": (((x6 - pred6) ** 2).sum(-1) * hand_w).sum(-1),
             "translation": ((xt - pred_t) ** 2).sum(-1),
-            "ground": verts[:, n_hand + 2:, 2].min(dim=1).values.abs(),
+            "ground": verts[:, n_hand + 2:n_fixed, 2].min(dim=1).values.abs(),
             "penetration": torch.relu(-sd).sum(-1),
         }
+        if len(ids) > n_fixed:
+            out["support"] = support_penalty(support(verts[:, n_fixed:]))
+        return out
 
     weights = {"offsets": cfg.offsets, "head": cfg.head, "pose": 1.0,
                "translation": cfg.translation, "ground": cfg.ground,
-               "penetration": cfg.penetration}
+               "penetration": cfg.penetration, "support": cfg.support}
     with torch.no_grad():
         before = {k: v.detach() for k, v in terms().items()}
     for _ in range(cfg.iterations):

@@ -5,7 +5,8 @@ Per motion (all motions of a batch are optimised together, each independently):
 
 1. **Start.** ``t0``: the first frame where the mean distance of the right-hand-sample
    vertices to their goal positions is below ``radius`` (10 cm); a motion that never comes
-   that close starts from its closest frame (what comes after it is dropped).
+   that close starts from its closest frame (what comes after it is dropped). With a
+   support, ``t0`` is at the latest the frame before MNet's hand first enters it.
 2. **Speed.** ``s``: MNet's mean hand speed (mean vertex displacement per frame) over the
    frames around ``t0`` (``speed_frames`` before and after, within the motion), clamped to
    [``min_speed``, ``max_speed``].
@@ -24,7 +25,8 @@ Per motion (all motions of a batch are optimised together, each independently):
    **pose** coupling (squared 6D distance to the body targets; the right hand more loosely),
    **translation** coupling, **ground** (the lowest sole vertex at the target's height) and
    **smooth** (squared second differences of the 6D pose and translation over
-   ``t0, 1..n-1, goal``).
+   ``t0, 1..n-1, goal``), and with a support **support** (the summed depth of the body
+   vertices near the support past a 3 mm margin, :mod:`goalgrasp.refine.support_term`).
 
 Output: frames ``0..t0`` of MNet's motion, the refined frames, and the goal grasp as the last
 frame (``grasp_frame = length - 1``). Conventions: world frame, meters, +z up, 30 fps.
@@ -42,6 +44,12 @@ import torch
 from goalgrasp._checks import check_shape
 from goalgrasp.body import BodyModel
 from goalgrasp.features import repeat_rest
+from goalgrasp.refine.support_term import (
+    SUPPORT_MARGIN_M,
+    SupportDistance,
+    support_candidates,
+    support_penalty,
+)
 from goalgrasp.rotations import rot6d_to_rotmat, rotmat_to_6d
 
 __all__ = ["MNetRefineConfig", "MNetRefineResult", "refine_motions", "slerp_rotations"]
@@ -79,6 +87,8 @@ class MNetRefineConfig:
     """Weight of the squared second differences of the 6D pose and translation."""
     fps: float = 30.0
     """Frame rate of the motions."""
+    support: float = 20.0
+    """Weight of the summed depth of body vertices inside the support, per meter (0: off)."""
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -129,6 +139,7 @@ def refine_motions(
     goal_rotations: torch.Tensor,
     goal_translation: torch.Tensor,
     config: MNetRefineConfig | None = None,
+    support: SupportDistance | None = None,
 ) -> MNetRefineResult:
     """Refine the end of B motions onto their goal grasps (module docstring).
 
@@ -139,6 +150,8 @@ def refine_motions(
         shape: (B, S) body shapes.
         goal_rotations: (B, J, 3, 3) goal grasps; goal_translation: (B, 3) meters.
         config: settings and weights.
+        support: world-frame signed distance to the support (points (..., P, 3) -> (..., P),
+            negative inside), or None (no support term).
     Returns:
         :class:`MNetRefineResult`.
     """
@@ -172,6 +185,11 @@ def refine_motions(
     dist = torch.where(valid, dist, torch.full_like(dist, math.inf))
     inside = dist < cfg.radius
     t0 = torch.where(inside.any(1), inside.float().argmax(1), dist.argmin(1))
+    if support is not None and cfg.support > 0:
+        # MNet's hand may dip into the support before t0: take over before it does.
+        deep = (torch.relu(-support(hand)).amax(-1) > SUPPORT_MARGIN_M) & valid
+        first = torch.where(deep.any(1), deep.float().argmax(1), torch.full_like(t0, frames))
+        t0 = torch.minimum(t0, (first - 1).clamp(min=0))
     speed = _hand_speed(hand, lengths, t0, cfg)
     rows = torch.arange(batch, device=dev)
     d0 = dist[rows, t0]
@@ -189,9 +207,17 @@ def refine_motions(
     target_t = t_ret * (1 - blend[..., None]) + goal_t[:, None] * blend[..., None]
     path = hand[rows, t0][:, None] + frac[..., None, None] * (goal_hand - hand[rows, t0])[:, None]
     active = k < n[:, None]  # frames 1..n-1 are optimised; frame n is the goal
+    n_fixed = len(ids)
+    if support is not None and cfg.support > 0:
+        near = support_candidates(body, shape.to(dev, dtype), target_r, target_t, support)
+        if len(near):
+            ids = torch.cat([ids, near.to(dev)])
+            with torch.no_grad():
+                rest = body.rest(shape.to(dev, dtype), ids)
     with torch.no_grad():
         target_sole = body.pose(repeat_rest(rest, n_max), target_r.flatten(0, 1),
-                                target_t.flatten(0, 1)).vertices[:, n_hand:, 2].min(1).values
+                                target_t.flatten(0, 1)).vertices[:, n_hand:n_fixed, 2]
+        target_sole = target_sole.min(1).values
     target_sole = target_sole.reshape(batch, n_max)
     weights = torch.full((joints,), cfg.pose, dtype=dtype, device=dev)
     weights[body.roles.ids("hand", "right").to(dev)] = cfg.hand_pose
@@ -212,16 +238,19 @@ def refine_motions(
         seqt = torch.cat([first_t[:, None], mt, goal_t[:, None]], 1)
         acc6 = (seq6[:, 2:] - 2 * seq6[:, 1:-1] + seq6[:, :-2]).pow(2).sum((-1, -2))
         acct = (seqt[:, 2:] - 2 * seqt[:, 1:-1] + seqt[:, :-2]).pow(2).sum(-1)
-        return {
+        out = {
             "path": (verts[:, :, :n_hand] - path).norm(dim=-1).mean(-1),
             "pose": (((m6 - target6) ** 2).sum(-1) * weights).sum(-1),
             "translation": ((mt - target_t) ** 2).sum(-1),
-            "ground": (verts[:, :, n_hand:, 2].min(-1).values - target_sole).abs(),
+            "ground": (verts[:, :, n_hand:n_fixed, 2].min(-1).values - target_sole).abs(),
             "smooth": acc6 + acct,
         }
+        if len(ids) > n_fixed:
+            out["support"] = support_penalty(support(verts[:, :, n_fixed:]))
+        return out
 
     factors = {"path": cfg.path, "pose": 1.0, "translation": cfg.translation,
-               "ground": cfg.ground, "smooth": cfg.smooth}
+               "ground": cfg.ground, "smooth": cfg.smooth, "support": cfg.support}
     with torch.no_grad():
         before = terms(x6, xt)["path"]
     if bool(active.any()):

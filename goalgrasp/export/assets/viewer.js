@@ -95,6 +95,23 @@ async function main() {
       side: THREE.DoubleSide }));
   object.castShadow = true;
   scene.add(object);
+  // Support (a table) under the object, when the motion has one; older pages have none.
+  if (data.support) {
+    var supV = new Float32Array(aligned(await unpack(data.support.vertices, data.encoding)));
+    var supF = new Uint32Array(aligned(await unpack(data.support.faces, data.encoding)));
+    if (supF.length > 0) {
+      var supGeometry = new THREE.BufferGeometry();
+      supGeometry.setAttribute("position", new THREE.BufferAttribute(supV, 3));
+      supGeometry.setIndex(new THREE.BufferAttribute(supF, 1));
+      supGeometry.computeVertexNormals();
+      var support = new THREE.Mesh(supGeometry, new THREE.MeshStandardMaterial(
+        { color: 0x9e8066, roughness: 0.8, metalness: 0, flatShading: true,
+          side: THREE.DoubleSide }));
+      support.castShadow = true;
+      support.receiveShadow = true;
+      scene.add(support);
+    }
+  }
 
   // Ground grid on z = 0 around the scene, 0.5 m squares, the x (red) and y (green) axes, and
   // a shadow catcher just below the grid so that the lines stay visible.

@@ -1,0 +1,72 @@
+"""The support term: body vertices pushed into a support come out of it in the refinements."""
+
+import torch
+
+from goalgrasp.body import standing_pose
+from goalgrasp.features import head_direction
+from goalgrasp.objects import ObjectSurface, builtin_object, place_object
+from goalgrasp.objects.support import box_support, support_depth
+from goalgrasp.refine.foot_contact import FootPlantConfig, plant_feet
+from goalgrasp.refine.gnet_refine import GNetRefineConfig, refine_grasps
+
+
+def _hand_in_a_box(body):
+    """The standing body and a box whose top is 3 cm above the right hand's lowest vertex."""
+    torch.set_num_threads(1)
+    shape = body.default_shape()
+    rot, trans = standing_pose(body, shape, torch.zeros(1, 2), torch.zeros(1))
+    with torch.no_grad():
+        v = body(rot, trans, shape).vertices[0]
+    hand = v[body.regions.right_hand]
+    low = hand[hand[:, 2].argmin()]
+    top = float(low[2]) + 0.03
+    box = box_support((float(low[0]), float(low[1]), top / 2), (0.3, 0.3, top))
+    return shape, rot, trans, box
+
+
+def test_the_gnet_refinement_lifts_a_hand_out_of_the_support(anny_body):
+    body = anny_body
+    shape, rot, trans, box = _hand_in_a_box(body)
+    sphere = place_object(builtin_object("sphere"), (0.0, 0.6, 1.0))
+    surface = ObjectSurface.from_object(sphere)
+    n_hand = len(body.regions.right_hand_sample)
+    with torch.no_grad():
+        out = body(rot, trans, shape, vertex_ids=torch.cat([body.regions.right_hand_sample,
+                                                            body.regions.head_pair]))
+        offsets = surface.nearest(out.vertices[:, :n_hand]).points - out.vertices[:, :n_hand]
+        head = head_direction(out.vertices[:, n_hand:], torch.tensor([0, 1]))
+    depths = {}
+    for weight in (0.0, 20.0):
+        cfg = GNetRefineConfig(iterations=60, support=weight)
+        res = refine_grasps(body, rot, trans, shape, offsets, head, surface, config=cfg,
+                            support=box.signed_distance)
+        with torch.no_grad():
+            verts = body(res.rotations, res.translation, shape).vertices
+        depths[weight] = float(support_depth(box, verts)[0])
+    assert depths[0.0] > 0.02                     # without the term the hand stays in
+    assert depths[20.0] < 0.01 < depths[0.0]      # with it, under a centimetre
+
+
+def test_foot_planting_keeps_a_leg_out_of_the_support(anny_body):
+    body = anny_body
+    shape = body.default_shape()
+    frames = 16
+    rot, trans = standing_pose(body, shape, torch.zeros(1, 2), torch.zeros(1))
+    rot = rot.expand(frames, -1, -1, -1).clone()
+    trans = trans.expand(frames, -1).clone()
+    trans[:, 0] += torch.linspace(0.0, 0.04, frames)  # gliding feet: planting runs
+    with torch.no_grad():
+        v = body(rot[:1], trans[:1], shape).vertices[0]
+    foot_y = float(v[body.regions.left_foot, 1].mean())
+    shin = v[((v[:, 2] > 0.2) & (v[:, 2] < 0.35) & ((v[:, 1] - foot_y).abs() < 0.06))]
+    front = float(shin[:, 0].max())
+    # A box 2 cm into the front of the left shin, 20-35 cm high.
+    box = box_support((front - 0.02 + 0.15, foot_y, 0.275), (0.3, 0.12, 0.15))
+    depths = {}
+    for weight in (0.0, 20.0):
+        planted, _ = plant_feet(body, rot, trans, shape, config=FootPlantConfig(
+            iterations=60, support=weight), support=box.signed_distance)
+        with torch.no_grad():
+            verts = body(planted, trans, shape).vertices
+        depths[weight] = float(support_depth(box, verts)[1:].max())
+    assert depths[20.0] < depths[0.0]
