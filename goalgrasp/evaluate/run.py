@@ -99,6 +99,9 @@ class EvaluateConfig:
     """MNet checkpoint (None: the shipped weights)."""
     refine: bool = True
     """Run the GNet and MNet refinements."""
+    support: str = "table"
+    """What the objects rest on, as ``generate --support`` takes it (default: a corpus-sized
+    table under each object, its top the object's bottom)."""
     gso_dir: str | None = None
     """GSO folder for the ``gso:`` objects of a grasp corpus or of reference sequences."""
     smplx_model: str | None = None
@@ -150,7 +153,8 @@ def _fingerprint(cfg: EvaluateConfig) -> str:
         path = Path(given) if given else default
         weights.append(_sha1(path) if path.is_file() else str(path))
     key = {"seed": cfg.seed, "samples": cfg.samples, "scenarios": asdict(cfg.scenario_config()),
-           "refine": cfg.refine, "weights": weights, "schema": SCHEMA_VERSION}
+           "refine": cfg.refine, "weights": weights, "schema": SCHEMA_VERSION,
+           "support": cfg.support}
     return hashlib.sha1(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -211,7 +215,7 @@ class _Generator:
                            shape=sc.shape, start_position=sc.start_position,
                            start_heading=sc.start_heading, samples=cfg.samples, seed=sc.seed,
                            body=self.body, gnet=self.gnet, mnet=self.mnet, refine=cfg.refine,
-                           progress=False)
+                           progress=False, support=cfg.support)
         per_motion = (time.perf_counter() - clock) / len(motions)
         rows = []
         for m in motions:
@@ -373,6 +377,9 @@ def add_evaluate_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--gnet", default=None, help="a GNet checkpoint (default: shipped)")
     p.add_argument("--mnet", default=None, help="an MNet checkpoint (default: shipped)")
     p.add_argument("--no-refine", action="store_true", help="skip the GNet/MNet refinements")
+    p.add_argument("--support", default="table", metavar="SUPPORT",
+                   help="what the objects rest on: table (default), none, box:W,D,H or a mesh "
+                   "file, as in generate")
     p.add_argument("--gso-dir", default=None, help="GSO folder for gso: objects")
     p.add_argument("--smplx-model", default=None, help="SMPL-X model, for GRAB references")
     p.add_argument("--grid-max", type=int, default=48,
@@ -405,7 +412,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
         max_reference=args.max_reference,
         cmu=tuple(args.cmu) if isinstance(args.cmu, list) else args.cmu, gnet=args.gnet,
         mnet=args.mnet,
-        refine=not args.no_refine, gso_dir=args.gso_dir, smplx_model=args.smplx_model,
+        refine=not args.no_refine, support=args.support,
+        gso_dir=args.gso_dir, smplx_model=args.smplx_model,
         grid_max=args.grid_max, save_motions=args.save_motions, restart=args.restart,
         progress=not args.quiet)
     res = run_evaluation(cfg)

@@ -29,6 +29,8 @@ _STATS: tuple[tuple[str, str, str], ...] = (
     ("ground_penetration_mean_pct", "ground_penetration_pct", "mean"),
     ("penetration_median_mm", "penetration_mm", "median"),
     ("penetration_p90_mm", "penetration_mm", "p90"),
+    ("support_ok_pct", "support_ok", "share"),
+    ("support_penetration_max_mm", "support_penetration_mm", "max"),
     ("head_error_median_deg", "head_error_last_s_deg", "median"),
     ("steps_median", "n_steps", "median"),
     ("max_vertex_speed_median_m_s", "max_vertex_speed_m_s", "median"),

@@ -6,7 +6,7 @@ Per motion (all motions of a batch are optimised together, each independently):
 1. **Start.** ``t0``: the first frame where the mean distance of the right-hand-sample
    vertices to their goal positions is below ``radius`` (10 cm); a motion that never comes
    that close starts from its closest frame (what comes after it is dropped). With a
-   support, ``t0`` is at the latest the frame before MNet's hand first enters it.
+   support, ``t0`` is at the latest the frame before MNet's body first enters it.
 2. **Speed.** ``s``: MNet's mean hand speed (mean vertex displacement per frame) over the
    frames around ``t0`` (``speed_frames`` before and after, within the motion), clamped to
    [``min_speed``, ``max_speed``].
@@ -45,8 +45,8 @@ from goalgrasp._checks import check_shape
 from goalgrasp.body import BodyModel
 from goalgrasp.features import repeat_rest
 from goalgrasp.refine.support_term import (
-    SUPPORT_MARGIN_M,
     SupportDistance,
+    first_entry,
     support_candidates,
     support_penalty,
 )
@@ -186,9 +186,8 @@ def refine_motions(
     inside = dist < cfg.radius
     t0 = torch.where(inside.any(1), inside.float().argmax(1), dist.argmin(1))
     if support is not None and cfg.support > 0:
-        # MNet's hand may dip into the support before t0: take over before it does.
-        deep = (torch.relu(-support(hand)).amax(-1) > SUPPORT_MARGIN_M) & valid
-        first = torch.where(deep.any(1), deep.float().argmax(1), torch.full_like(t0, frames))
+        # MNet's body (a hand, often) may dip into the support before t0: take over before.
+        first = first_entry(body, shape.to(dev, dtype), rot, trans, lengths, support)
         t0 = torch.minimum(t0, (first - 1).clamp(min=0))
     speed = _hand_speed(hand, lengths, t0, cfg)
     rows = torch.arange(batch, device=dev)

@@ -17,7 +17,8 @@ import torch
 from goalgrasp.body.base import BodyModel
 from goalgrasp.features import repeat_rest
 
-__all__ = ["SUPPORT_MARGIN_M", "SupportDistance", "support_candidates", "support_penalty"]
+__all__ = ["SUPPORT_MARGIN_M", "SupportDistance", "first_entry", "support_candidates",
+           "support_penalty"]
 
 #: Signed distance a vertex should keep from the support, meters (the penalty starts there).
 SUPPORT_MARGIN_M = 0.003
@@ -58,6 +59,40 @@ def support_candidates(
     near = torch.nonzero(best < radius).flatten()
     near = near[torch.argsort(best[near])][:cap]
     return ids[near.sort().values]
+
+
+def first_entry(
+    body: BodyModel,
+    shape: torch.Tensor,
+    rotations: torch.Tensor,
+    translation: torch.Tensor,
+    lengths: torch.Tensor,
+    distance: SupportDistance,
+    margin: float = SUPPORT_MARGIN_M,
+    stride: int = 4,
+    chunk: int = 32,
+) -> torch.Tensor:
+    """(B,) first frame where a body vertex (every ``stride``-th) is more than ``margin``
+    inside the support, or T where none is, over ``lengths`` (B,) valid frames.
+
+    Args:
+        shape: (B, S); rotations: (B, T, J, 3, 3); translation: (B, T, 3) meters.
+    """
+    batch, frames = rotations.shape[:2]
+    dev = rotations.device
+    ids = torch.arange(0, body.num_vertices, stride, device=dev)
+    deep = torch.zeros(batch, frames, dtype=torch.bool, device=dev)
+    with torch.no_grad():
+        rest = body.rest(shape.to(rotations.dtype), ids)
+        for start in range(0, frames, chunk):
+            n = min(chunk, frames - start)
+            v = body.pose(repeat_rest(rest, n), rotations[:, start:start + n].flatten(0, 1),
+                          translation[:, start:start + n].flatten(0, 1)).vertices
+            sd = distance(v.reshape(batch, n, -1, 3))
+            deep[:, start:start + n] = sd.amin(-1) < -margin
+    deep &= torch.arange(frames, device=dev)[None] < lengths.to(dev)[:, None]
+    return torch.where(deep.any(1), deep.float().argmax(1).long(),
+                       torch.full((batch,), frames, dtype=torch.long, device=dev))
 
 
 def support_penalty(sd: torch.Tensor, margin: float = SUPPORT_MARGIN_M) -> torch.Tensor:

@@ -261,6 +261,7 @@ def test_evaluate_end_to_end_resumes_and_refuses_another_config(tmp_path, capsys
                             "head_error_last_s_deg", "max_vertex_speed_m_s", "n_steps",
                             "seconds_per_motion", "gnet_s", "rollout_s"))
         assert isinstance(r["holds"], bool) and r["source"] == "generated"
+        assert r["support_ok"] and r["support_penetration_mm"] <= 10.0  # the default table
         assert abs(r["start_distance_m"] - r["scenario_distance_m"]) < 0.05
     assert res["summaries"]["generated"]["all"]["motions"] == 2
     assert "| GOAL (generated) | 2 |" in (out / "results.md").read_text()

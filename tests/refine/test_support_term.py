@@ -70,3 +70,23 @@ def test_foot_planting_keeps_a_leg_out_of_the_support(anny_body):
             verts = body(planted, trans, shape).vertices
         depths[weight] = float(support_depth(box, verts)[1:].max())
     assert depths[20.0] < depths[0.0]
+
+
+def test_first_entry_finds_the_frame_a_body_enters_the_support(anny_body):
+    from goalgrasp.refine.support_term import first_entry
+
+    body = anny_body
+    shape = body.default_shape()
+    frames = 10
+    rot, trans = standing_pose(body, shape, torch.zeros(1, 2), torch.zeros(1))
+    rot = rot.expand(frames, -1, -1, -1)[None].clone()
+    trans = trans.expand(frames, -1)[None].clone()
+    trans[0, :, 0] += torch.linspace(0.0, 0.45, frames)       # walks 5 cm a frame along +x
+    with torch.no_grad():
+        front = float(body(rot[0, :1], trans[0, :1], shape).vertices[0, :, 0].max())
+    # A wall whose face is 0.22 m ahead: about 2.2 cm inside by frame 5 (4 mm at frame 4).
+    wall = box_support((front + 0.22 + 0.5, 0.0, 1.0), (1.0, 2.0, 2.0))
+    first = first_entry(body, shape, rot, trans, torch.tensor([frames]), wall.signed_distance)
+    assert int(first[0]) in (4, 5)
+    short = first_entry(body, shape, rot, trans, torch.tensor([4]), wall.signed_distance)
+    assert int(short[0]) == frames                              # past its length: never
