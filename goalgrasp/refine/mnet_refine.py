@@ -87,8 +87,10 @@ class MNetRefineConfig:
     """Weight of the squared second differences of the 6D pose and translation."""
     fps: float = 30.0
     """Frame rate of the motions."""
-    support: float = 20.0
-    """Weight of the summed depth of body vertices inside the support, per meter (0: off)."""
+    support: float = 2.0
+    """Weight of the summed depth of body vertices inside the support, per meter (0: off;
+    lower than the GNet refinement's: at 20 an arm pushed out of a table jumped between frames,
+    up to 12 m/s, on 2 of 16 test motions)."""
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
