@@ -32,6 +32,7 @@ import torch
 
 from goalgrasp.body.base import BodyModel
 from goalgrasp.body.limits import joint_limits
+from goalgrasp.objects.sdf_grid import box_signed_distance
 from goalgrasp.rotations import heading_angle, rotz
 from goalgrasp.synth.pose_prior import load_default_prior
 from goalgrasp.synth.walk_plan import MotionPlan
@@ -59,6 +60,11 @@ class MotionSolveConfig:
     root_smooth: float = 3e4   #: per m^2 of root acceleration (per frame^2)
     limits: float = 1e3        #: per rad^2 beyond the joint limits
     pose_prior: float = 0.0    #: per nat of the mocap pose prior's NLL per frame (off: unmeasured)
+    support: float = 1e4       #: per m^2 of body-sample vertex inside the support, summed
+
+
+REACH_CLEARANCE = 0.06
+"""Meters above the support's top the reaching wrist's arch rises to (see :func:`solve_motion`)."""
 
 
 def footprints(body: BodyModel, vertices: torch.Tensor, joints: torch.Tensor,
@@ -183,6 +189,7 @@ def solve_motion(
     start_feet: np.ndarray,
     goal_feet: np.ndarray,
     config: MotionSolveConfig | None = None,
+    support: tuple[torch.Tensor, torch.Tensor] | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Rotations (T, J, 3, 3) and translations (T, 3) following ``plan``.
 
@@ -192,6 +199,8 @@ def solve_motion(
         plan: the motion plan (its ``frames`` = T).
         look_at: (3,) the object's centre, world frame.
         start_feet, goal_feet: (2, 3) footprints of the two poses (:func:`footprints`).
+        support: optional (centre (3,), size (3,)) of the support box: the body sample keeps
+            out of it in every frame (the person walks round the table, not through it).
     """
     cfg = config or MotionSolveConfig()
     dtype = body.dtype
@@ -237,9 +246,11 @@ def solve_motion(
     # --- targets --------------------------------------------------------------------------
     soles = [regions.left_sole[::3], regions.right_sole[::3]]
     head = regions.head_pair
-    ids = torch.cat([*soles, head]).unique()
+    sample = regions.body_sample if support is not None else torch.zeros(0, dtype=torch.long)
+    ids = torch.cat([*soles, head, sample]).unique()
     pos = [torch.searchsorted(ids, s.contiguous()) for s in soles]
     head_pos = torch.searchsorted(ids, head)
+    sample_pos = torch.searchsorted(ids, sample.contiguous())
     rest = body.rest(shape, vertex_ids=ids)
     with torch.no_grad():
         v_start = body.pose(rest, start[0], start[1]).vertices[0]
@@ -269,6 +280,14 @@ def solve_motion(
     r_on, r_goal = init.global_rotations[k, wrist], goal_out.global_rotations[0, wrist]
     s = as_t(plan.reach)[:, None]
     wrist_path = p_on + s * (p_goal - p_on)
+    if support is not None:
+        # Over the table's edge, not through it: the wrist rises on an arch to REACH_CLEARANCE
+        # above the top where the straight path would be lower, and comes down onto the grasp.
+        top = support[0][2] + support[1][2] / 2
+        lift = (top + REACH_CLEARANCE - torch.minimum(p_on[2], p_goal[2])).clamp(0.0, 0.3)
+        wrist_path = wrist_path + torch.stack(
+            [torch.zeros_like(s[:, 0]), torch.zeros_like(s[:, 0]),
+             lift * torch.sin(math.pi * s[:, 0])], dim=-1)
     wrist_rot = r_on @ roma.rotvec_to_rotmat(s * roma.rotmat_to_rotvec(r_on.T @ r_goal))
     reaching = torch.zeros(frames, dtype=dtype)
     reaching[k:] = 0.2 + 0.8 * as_t(plan.reach[k:])
@@ -314,6 +333,9 @@ def solve_motion(
         loss = loss + cfg.prior * ((angles - angles0).square().sum(-1) * prior_w).sum()
         if cfg.pose_prior:  # synth.pose_prior: posture likely under the CMU mocap
             loss = loss + cfg.pose_prior * load_default_prior(body).nll(rotations).sum()
+        if support is not None:
+            inside = -box_signed_distance(v[:, sample_pos], support[0], support[1])
+            loss = loss + cfg.support * inside.clamp(min=0).square().sum()
         acc = angles[2:] - 2 * angles[1:-1] + angles[:-2]
         loss = loss + cfg.smooth * acc.square().sum()
         root_acc = translation[2:] - 2 * translation[1:-1] + translation[:-2]

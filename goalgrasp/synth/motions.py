@@ -3,8 +3,10 @@
 :func:`synthesize_motion` takes a goal grasp (a one-frame :class:`~goalgrasp.data.Sequence`
 from the grasp corpus) and a start (position and heading on the ground), plans the approach
 (:mod:`goalgrasp.synth.walk_plan`), solves the whole body over all frames
-(:mod:`goalgrasp.synth.motion_solve`) and checks the result (:func:`motion_gate`). The
-sequence ends exactly at the goal grasp (``grasp_frame`` = the last frame).
+(:mod:`goalgrasp.synth.motion_solve`; the body keeps out of the table) and checks the result
+(:func:`motion_gate`: foot sliding, the ground, vertex speed, no body vertex more than
+``max_support_depth`` inside the table in any frame, the final grasp's gate). The sequence ends
+exactly at the goal grasp (``grasp_frame`` = the last frame).
 
 Starts (:func:`sample_start`): 0.5 to 3 m from the object (root to object centre, on the
 ground), on the side the grasp was made from, facing the object within +-10 deg (as in the
@@ -25,6 +27,7 @@ from goalgrasp.body.standing import standing_pose
 from goalgrasp.data.sequence import Sequence
 from goalgrasp.metrics import foot_sliding, ground_contact, max_vertex_speed
 from goalgrasp.objects import ObjectSurface, place_at_pose
+from goalgrasp.objects.sdf_grid import box_signed_distance
 from goalgrasp.rotations import heading_angle
 from goalgrasp.synth.gate import grasp_gate
 from goalgrasp.synth.mocap_walks import WalkLibrary, gait_track, walk_steps
@@ -52,6 +55,7 @@ class MotionConfig:
     ground_low: float = -0.01                    #: lowest vertex never below, m
     ground_high: float = 0.02                    #: ... nor above while standing, m
     max_speed: float = 8.0                       #: m/s, no vertex faster (no jumps)
+    max_support_depth: float = 0.01              #: m, no body vertex deeper in the table
     mocap_walks: bool = True      #: walk with real CMU steps (goalgrasp.synth.mocap_walks)
     walk_folder: str | None = None               #: the cmu_bvh folder; None: ../shared
 
@@ -181,9 +185,11 @@ def synthesize_motion(
         plan.root_z = plan.root_z + plan.walk * (clip_z - plan.root_z)
     pose = goal.object_pose[g]
     centre = torch.as_tensor(_object_centre(object_mesh, pose), dtype=dtype)
+    support = tuple(torch.as_tensor(np.asarray(goal.support[k], np.float64), dtype=dtype)
+                    for k in ("centre", "size")) if goal.support else None
     rotations, translation = solve_motion(body, shape, (start_rot, start_trans),
                                           (goal_rot, goal_trans), plan, centre, start_feet,
-                                          goal_feet, cfg.solve)
+                                          goal_feet, cfg.solve, support=support)
     frames = plan.frames
     seq = Sequence(
         fps=FPS, body_model=body.name, shape=np.asarray(goal.shape, np.float32),
@@ -246,6 +252,11 @@ def motion_gate(body: BodyModel, seq: Sequence, object_mesh, config: MotionConfi
     placed = place_at_pose(object_mesh, seq.object_pose[g])
     sup = seq.support
     as_t = lambda x: torch.as_tensor(np.asarray(x, np.float64), dtype=dtype)  # noqa: E731
+    if sup:
+        depth = (-box_signed_distance(v, as_t(sup["centre"]), as_t(sup["size"]))).clamp(min=0)
+        metrics["support_penetration_mm"] = float(depth.max()) * 1e3
+        if float(depth.max()) > cfg.max_support_depth:
+            reasons.append("body inside the support")
     gate = grasp_gate(body, rot[g:g + 1], trans[g:g + 1], shape,
                       ObjectSurface.from_object(placed), as_t(sup["centre"]), as_t(sup["size"]),
                       as_t(placed.centre))

@@ -73,6 +73,19 @@ def test_sequence_walks_planted_and_ends_at_the_goal(anny_body, goal_grasp):
         step = (s[2:-1] - s[1:-2]).norm(dim=-1).min(dim=1).values
         assert int(inside.sum()) > 10
         assert float(step[inside].max()) < 0.006
+    # The body keeps out of the table; the gate refuses a sequence walking through one.
+    assert far.metrics["support_penetration_mm"] <= 10.0
+    import copy
+
+    from goalgrasp.synth.motions import motion_gate
+
+    blocked = copy.copy(seq)
+    mid = seq.translation[seq.num_frames // 2]
+    blocked.support = {**seq.support, "centre": [float(mid[0]), float(mid[1]), 0.4],
+                       "size": [0.4, 0.4, 0.8]}
+    passed, reasons, metrics = motion_gate(anny_body, blocked, obj)
+    assert not passed and "body inside the support" in reasons
+    assert metrics["support_penetration_mm"] > 100.0
 
 
 def test_motion_corpus_resumes_and_is_deterministic(anny_body, goal_grasp, tmp_path):
