@@ -317,9 +317,13 @@ def test_generate_end_to_end(generated, anny_body):
     placed = place_object(builtin_object("mug"), (1.0, 0.5, 0.75), 0.4)
     start_r, start_t = resolve_start(anny_body, anny_body.default_shape(),
                                      np.asarray(placed.centre))
+    from goalgrasp.objects.support import make_support
+
+    table = make_support("table", placed, start_t[:2].numpy())  # generate()'s default support
     goals = gnet.sample(builtin_object("mug"), (1.0, 0.5, 0.75), 0.4, n=2, seed=3,
                         start_position=start_t[:2].numpy(),
-                        refine_config=kwargs["gnet_refine_config"])
+                        refine_config=kwargs["gnet_refine_config"],
+                        support=table.signed_distance)
     for i, m in enumerate(motions):
         m.validate()
         assert m.fps == 30.0 and m.grasp_frame == m.num_frames - 1 and m.num_frames > 2
