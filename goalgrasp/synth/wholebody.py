@@ -18,11 +18,14 @@ matches each grasp exactly while the person stands naturally:
 * no body vertex inside the object or the support;
 * a pose prior (:mod:`goalgrasp.synth.pose_prior`, weight :attr:`WholeBodyConfig.pose_prior`):
   the negative log-likelihood of the posture joints under retargeted CMU mocap (trunk upright,
-  head level, the free arm relaxed).
+  the free arm relaxed);
+* upright: the trunk's side lean beyond 2° and the head's roll beyond 4° cost (as the
+  naturalness figures measure them), and the feet keep within 4 cm of the relaxed standing
+  distance and at least 12 cm apart across the hips (never crossed).
 
-The stance is chosen by the solver: it starts from a standing pose facing the object at a
-reachable distance (the right shoulder behind the palm along the approach direction) and moves
-root, translation and joints freely. All grasps of a batch are solved at once (Adam).
+The stance is chosen by the solver: it starts from the relaxed standing pose facing the object
+at a reachable distance (the right shoulder behind the palm along the approach direction) and
+moves root, translation and joints freely. All grasps of a batch are solved at once (Adam).
 """
 
 from __future__ import annotations
