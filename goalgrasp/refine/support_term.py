@@ -44,18 +44,10 @@ def support_candidates(
         shape: (B, S); rotations: (B, N, J, 3, 3); translation: (B, N, 3) meters (N poses of
             each of B bodies, in the frame ``distance`` reads).
     """
-    batch, poses = rotations.shape[:2]
-    dev = rotations.device
-    ids = torch.arange(0, body.num_vertices, stride, device=dev)
-    best = torch.full((len(ids),), float("inf"), dtype=rotations.dtype, device=dev)
-    with torch.no_grad():
-        rest = body.rest(shape.to(rotations.dtype), ids)
-        for start in range(0, poses, chunk):
-            n = min(chunk, poses - start)
-            v = body.pose(repeat_rest(rest, n), rotations[:, start:start + n].flatten(0, 1),
-                          translation[:, start:start + n].flatten(0, 1)).vertices
-            sd = distance(v.reshape(batch, n, -1, 3))
-            best = torch.minimum(best, sd.reshape(-1, len(ids)).amin(0).to(best.dtype))
+    ids = torch.arange(0, body.num_vertices, stride, device=rotations.device)
+    best = torch.full((len(ids),), float("inf"), dtype=rotations.dtype, device=rotations.device)
+    for _, sd in _chunk_distances(body, shape, rotations, translation, ids, distance, chunk):
+        best = torch.minimum(best, sd.reshape(-1, len(ids)).amin(0).to(best.dtype))
     near = torch.nonzero(best < radius).flatten()
     near = near[torch.argsort(best[near])][:cap]
     return ids[near.sort().values]
@@ -82,14 +74,8 @@ def first_entry(
     dev = rotations.device
     ids = torch.arange(0, body.num_vertices, stride, device=dev)
     deep = torch.zeros(batch, frames, dtype=torch.bool, device=dev)
-    with torch.no_grad():
-        rest = body.rest(shape.to(rotations.dtype), ids)
-        for start in range(0, frames, chunk):
-            n = min(chunk, frames - start)
-            v = body.pose(repeat_rest(rest, n), rotations[:, start:start + n].flatten(0, 1),
-                          translation[:, start:start + n].flatten(0, 1)).vertices
-            sd = distance(v.reshape(batch, n, -1, 3))
-            deep[:, start:start + n] = sd.amin(-1) < -margin
+    for start, sd in _chunk_distances(body, shape, rotations, translation, ids, distance, chunk):
+        deep[:, start:start + sd.shape[1]] = sd.amin(-1) < -margin
     deep &= torch.arange(frames, device=dev)[None] < lengths.to(dev)[:, None]
     return torch.where(deep.any(1), deep.float().argmax(1).long(),
                        torch.full((batch,), frames, dtype=torch.long, device=dev))
@@ -98,3 +84,19 @@ def first_entry(
 def support_penalty(sd: torch.Tensor, margin: float = SUPPORT_MARGIN_M) -> torch.Tensor:
     """(...) summed depth past ``margin`` of signed distances ``sd`` (..., P), meters."""
     return torch.relu(margin - sd).sum(-1)
+
+
+def _chunk_distances(body: BodyModel, shape: torch.Tensor, rotations: torch.Tensor,
+                     translation: torch.Tensor, ids: torch.Tensor, distance: SupportDistance,
+                     chunk: int):
+    """Yield ``(start, sd)`` over chunks of the N poses of rotations (B, N, J, 3, 3) and
+    translation (B, N, 3): ``sd`` (B, n, K) the support distances of vertices ``ids`` posed
+    in poses ``start .. start + n`` (no gradients)."""
+    batch, poses = rotations.shape[:2]
+    with torch.no_grad():
+        rest = body.rest(shape.to(rotations.dtype), ids)
+        for start in range(0, poses, chunk):
+            n = min(chunk, poses - start)
+            v = body.pose(repeat_rest(rest, n), rotations[:, start:start + n].flatten(0, 1),
+                          translation[:, start:start + n].flatten(0, 1)).vertices
+            yield start, distance(v.reshape(batch, n, -1, 3))

@@ -258,6 +258,13 @@ _LEAN_FREE = math.sin(math.radians(2.0))
 _ROLL_FREE = math.sin(math.radians(4.0))
 
 
+def _lateral_axis(left_hip: torch.Tensor, right_hip: torch.Tensor) -> torch.Tensor:
+    """(B, 3) horizontal unit axis from the right hip joint to the left (the body's left)."""
+    d = left_hip - right_hip
+    return torch.nn.functional.normalize(torch.cat([d[:, :2], torch.zeros_like(d[:, 2:])], -1),
+                                         dim=-1)
+
+
 def _upright_penalty(joints: torch.Tensor, ids: torch.Tensor) -> torch.Tensor:
     """(B,) squared sines of the trunk's side lean beyond 2 degrees and of the head roll beyond
     4 degrees (as ``goalgrasp.metrics.naturalness.trunk_lean`` / ``head_roll`` measure them).
@@ -267,9 +274,7 @@ def _upright_penalty(joints: torch.Tensor, ids: torch.Tensor) -> torch.Tensor:
         ids: (5,) left hip, right hip, neck base, left eye, right eye.
     """
     left_hip, right_hip, neck, left_eye, right_eye = joints[:, ids].unbind(1)
-    lateral = left_hip - right_hip
-    lateral = torch.nn.functional.normalize(
-        torch.cat([lateral[:, :2], torch.zeros_like(lateral[:, 2:])], -1), dim=-1)
+    lateral = _lateral_axis(left_hip, right_hip)
     trunk = torch.nn.functional.normalize(neck - 0.5 * (left_hip + right_hip), dim=-1)
     lean = ((trunk * lateral).sum(-1).abs() - _LEAN_FREE).clamp(min=0)
     eyes = torch.nn.functional.normalize(left_eye - right_eye, dim=-1)
@@ -289,10 +294,7 @@ def _crossing_penalty(joints: torch.Tensor, ids: torch.Tensor, soles: torch.Tens
         joints: (B, J, 3) posed joints; ids: (5,) as for :func:`_upright_penalty`.
         soles: (B, n, 3) right then left sole vertices (``n_right`` right ones).
     """
-    left_hip, right_hip = joints[:, ids[0]], joints[:, ids[1]]
-    lateral = left_hip - right_hip
-    lateral = torch.nn.functional.normalize(
-        torch.cat([lateral[:, :2], torch.zeros_like(lateral[:, 2:])], -1), dim=-1)
+    lateral = _lateral_axis(joints[:, ids[0]], joints[:, ids[1]])
     across = ((soles[:, n_right:].mean(1) - soles[:, :n_right].mean(1)) * lateral).sum(-1)
     return (_FEET_APART_M - across).clamp(min=0).square()
 
