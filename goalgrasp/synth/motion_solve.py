@@ -56,7 +56,9 @@ class MotionSolveConfig:
     wrist: float = 2e3         #: per m^2 off the planned reach (grows along the reach)
     wrist_rotation: float = 10.0  #: per squared Frobenius error of the wrist rotation
     prior: float = 2.0         #: per rad^2 away from the initialisation
-    smooth: float = 300.0      #: per rad^2 of joint angle acceleration (per frame^2)
+    #: per rad^2 of joint angle acceleration (per frame^2); on 12 paired sequences 300 took
+    #: 11 deg off the mocap's swing-knee flexion and passed 8, 100 takes 10 deg and passes 10
+    smooth: float = 100.0
     root_smooth: float = 3e4   #: per m^2 of root acceleration (per frame^2)
     limits: float = 1e3        #: per rad^2 beyond the joint limits
     pose_prior: float = 0.0    #: per nat of the mocap pose prior's NLL per frame (off: unmeasured)
