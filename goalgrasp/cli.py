@@ -113,6 +113,9 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 1)),
                    help="parallel processes (default: one per CPU core)")
     _add_common(k)
+    for parser in (m, k):
+        parser.add_argument("--validation-share", type=float, default=0.1,
+                            help="share of the sequences made from validation grasps")
 
     p = sub.add_parser("train", help="train the networks (resumable; torchrun for DDP)")
     train = p.add_subparsers(dest="train_command", required=True)
@@ -456,7 +459,8 @@ def _cmd_corpus(args: argparse.Namespace) -> None:
         report = run_motion_corpus(grasps, args.n, args.out / "sequences"
                                    if args.corpus_command == "make" else args.out,
                                    seed=args.seed, workers=args.workers,
-                                   progress=not args.quiet, gso_dir=gso)
+                                   progress=not args.quiet, gso_dir=gso,
+                                   validation_share=args.validation_share)
         rate = report["this_run"]["sequences_per_hour"]
         sys.stdout.write(f"{report['passed']} of {report['sequences']} sequences passed the gate"
                          f" ({100 * report['pass_rate']:.1f} %"

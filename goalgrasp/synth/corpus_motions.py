@@ -8,10 +8,13 @@ Layout of ``--out``:
                                            "done" marker; a resumed run skips it)
     report/report.json, report.md, *.png   the summary, the realism figures, pictures
 
-Sequence ``i`` takes the goal grasp ``order[i % G]`` of the grasp corpus (G grasps in a
-seeded order) and a start drawn from ``(seed, i)`` alone, so the output does not depend on
-``--workers`` nor on interruptions. ``corpus make`` first makes the grasp corpus in
-``OUT/grasps`` (``corpus grasps``), then the sequences from it.
+Sequence ``i`` takes a goal grasp of the grasp corpus chosen from ``(seed, i)`` alone
+(:func:`goal_order`: with a validation share ``s``, every ``1/s``-th sequence takes the next
+validation grasp, the others the next training grasp, each split cycled in a seeded order;
+without one, grasp ``order[i % G]`` of all G grasps in a seeded order) and a start drawn from
+``(seed, i)``, so the output does not depend on ``--workers`` nor on interruptions.
+``corpus make`` first makes the grasp corpus in ``OUT/grasps`` (``corpus grasps``), then the
+sequences from it.
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ import numpy as np
 
 from goalgrasp.synth.corpus_grasps import _atomic_json, _summary
 
-__all__ = ["run_motion_corpus", "grasp_files", "write_motion_report", "realism_table",
+__all__ = ["run_motion_corpus", "grasp_files", "goal_order", "write_motion_report", "realism_table",
            "contact_sheet_picks"]
 
 
@@ -41,6 +44,32 @@ def grasp_files(grasps: str | os.PathLike) -> list[Path]:
         raise ValueError(f"no grasps under {root}/grasps; make them with `goalgrasp corpus "
                          "grasps --out DIR` and pass that DIR as --grasps")
     return files
+
+
+def goal_order(splits: list[str], n: int, seed: int = 0,
+               validation_share: float | None = 0.1) -> list[int]:
+    """The goal grasp (an index into ``splits``) of each of the sequences ``0 .. n-1``.
+
+    Args:
+        splits: the split ("train" or "validation") of each goal grasp file, in file order.
+        validation_share: share of the sequences made from validation grasps (the grasp
+            corpus's validation split is small: its share of grasps would give too few
+            validation sequences); ``None``: every grasp equally often, whatever its split.
+    """
+    order = np.random.default_rng(seed).permutation(len(splits)).tolist()
+    if validation_share is None:
+        return [order[i % len(order)] for i in range(n)]
+    if not 0.0 <= validation_share < 1.0:
+        raise ValueError(f"--validation-share must be in [0, 1), got {validation_share}")
+    val = [g for g in order if splits[g] == "validation"]
+    train = [g for g in order if splits[g] != "validation"]
+    if not val or not train:
+        return [order[i % len(order)] for i in range(n)]
+    goals = []
+    for i in range(n):
+        before, upto = int(i * validation_share), int((i + 1) * validation_share)
+        goals.append(val[before % len(val)] if upto > before else train[(i - upto) % len(train)])
+    return goals
 
 
 _state: dict[str, Any] = {}
@@ -91,11 +120,12 @@ def _run_one(index: int) -> dict:
 def run_motion_corpus(
     grasps: str | os.PathLike, n: int, out: str | os.PathLike, seed: int = 0,
     workers: int = 1, progress: bool = True, config=None, gso_dir: str | None = None,
-    report: bool = True,
+    report: bool = True, validation_share: float | None = 0.1,
 ) -> dict:
     """Make (or resume) ``n`` sequences from the grasp corpus ``grasps``; returns the report.
 
-    ``config`` (a :class:`~goalgrasp.synth.motions.MotionConfig`) overrides the defaults.
+    ``config`` (a :class:`~goalgrasp.synth.motions.MotionConfig`) overrides the defaults;
+    ``validation_share``: see :func:`goal_order`.
     """
     import dataclasses
 
@@ -109,11 +139,14 @@ def run_motion_corpus(
         raise ValueError(f"--workers must be at least 1, got {workers}")
     cfg = config or MotionConfig()
     files = grasp_files(grasps)
-    order = np.random.default_rng(seed).permutation(len(files)).tolist()
+    splits = [f.parent.name for f in files]  # grasps/{train,validation}/*.npz
+    order = goal_order(splits, n, seed, validation_share)
     out = Path(out)
     settings = {"grasps": str(Path(grasps).resolve()), "grasp_count": len(files), "seed": seed,
                 "generator": MOTION_GENERATOR,
                 "settings": json.loads(json.dumps(dataclasses.asdict(cfg)))}
+    if validation_share is not None:
+        settings["validation_share"] = validation_share
     try:
         for sub in ("motions/train", "motions/validation", "records", "report"):
             (out / sub).mkdir(parents=True, exist_ok=True)

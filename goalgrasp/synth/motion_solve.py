@@ -56,9 +56,11 @@ class MotionSolveConfig:
     wrist: float = 2e3         #: per m^2 off the planned reach (grows along the reach)
     wrist_rotation: float = 10.0  #: per squared Frobenius error of the wrist rotation
     prior: float = 2.0         #: per rad^2 away from the initialisation
-    #: per rad^2 of joint angle acceleration (per frame^2); on 12 paired sequences 300 took
-    #: 11 deg off the mocap's swing-knee flexion and passed 8, 100 takes 10 deg and passes 10
-    smooth: float = 100.0
+    smooth: float = 300.0      #: per rad^2 of joint angle acceleration (per frame^2)
+    #: the legs' share of ``smooth``: on 12 paired sequences the full weight took 11.4 deg off
+    #: the mocap's peak swing-knee flexion (median 79.7 -> 68.3) and passed 8; a third of it
+    #: takes 10.1 deg and passes 9 (a third everywhere: 10 pass, but a test motion got too fast)
+    smooth_legs: float = 1 / 3
     root_smooth: float = 3e4   #: per m^2 of root acceleration (per frame^2)
     limits: float = 1e3        #: per rad^2 beyond the joint limits
     pose_prior: float = 0.0    #: per nat of the mocap pose prior's NLL per frame (off: unmeasured)
@@ -305,6 +307,8 @@ def solve_motion(
     optim = torch.optim.Adam([d_angles, d_root, d_trans], lr=cfg.lr)
     prior_w = torch.ones(body.num_joints, dtype=dtype)
     prior_w[groups["legs"]] = 0.3
+    smooth_w = torch.ones(body.num_joints, 1, dtype=dtype)
+    smooth_w[groups["legs"]] = cfg.smooth_legs
     lower, upper = limits.lower.to(dtype), limits.upper.to(dtype)
     edge = free_frames[:, :, 0]
 
@@ -339,7 +343,7 @@ def solve_motion(
             inside = -box_signed_distance(v[:, sample_pos], support[0], support[1])
             loss = loss + cfg.support * inside.clamp(min=0).square().sum()
         acc = angles[2:] - 2 * angles[1:-1] + angles[:-2]
-        loss = loss + cfg.smooth * acc.square().sum()
+        loss = loss + cfg.smooth * (acc.square() * smooth_w).sum()
         root_acc = translation[2:] - 2 * translation[1:-1] + translation[:-2]
         loss = loss + cfg.root_smooth * root_acc.square().sum()
         loss = loss + cfg.smooth * (d_root[2:] - 2 * d_root[1:-1] + d_root[:-2]).square().sum()

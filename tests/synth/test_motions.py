@@ -122,3 +122,20 @@ def test_motion_corpus_resumes_and_is_deterministic(anny_body, goal_grasp, tmp_p
         run_motion_corpus(grasps, 2, out, seed=4, progress=False, config=cfg, report=False)
     with pytest.raises(ValueError, match="no grasps"):
         run_motion_corpus(tmp_path / "nothing", 2, out, progress=False)
+
+
+def test_goal_order_gives_validation_grasps_their_share_and_cycles_both_splits():
+    from goalgrasp.synth.corpus_motions import goal_order
+
+    splits = ["train"] * 18 + ["validation"] * 2
+    goals = goal_order(splits, 200, seed=3, validation_share=0.1)
+    val = [g for g in goals if splits[g] == "validation"]
+    assert len(val) == 20                              # 10 % although they are 10 % of grasps
+    assert sorted(set(val)) == [18, 19] and abs(val.count(18) - val.count(19)) <= 1
+    train = [g for g in goals if splits[g] == "train"]
+    assert sorted(set(train)) == list(range(18))       # every training grasp, cycled evenly
+    assert max(map(train.count, set(train))) - min(map(train.count, set(train))) <= 1
+    assert goal_order(splits, 50, seed=3) == goals[:50]  # a longer run extends a shorter one
+    assert len({g for g in goal_order(splits, 20, validation_share=None)}) == 20
+    with pytest.raises(ValueError, match="validation-share"):
+        goal_order(splits, 5, validation_share=1.0)
