@@ -113,8 +113,8 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 1)),
                    help="parallel processes (default: one per CPU core)")
     _add_common(k)
-    for parser in (m, k):
-        parser.add_argument("--validation-share", type=float, default=0.1,
+    for corpus_cmd in (m, k):
+        corpus_cmd.add_argument("--validation-share", type=float, default=0.1,
                             help="share of the sequences made from validation grasps")
 
     p = sub.add_parser("train", help="train the networks (resumable; torchrun for DDP)")
