@@ -61,6 +61,7 @@ class MotionSolveConfig:
     #: the mocap's peak swing-knee flexion (median 79.7 -> 68.3) and passed 8; a third of it
     #: takes 10.1 deg and passes 9 (a third everywhere: 10 pass, but a test motion got too fast)
     smooth_legs: float = 1 / 3
+    knot_step: int = 5         #: frames between the knots of the upper body's, root's corrections
     root_smooth: float = 3e4   #: per m^2 of root acceleration (per frame^2)
     limits: float = 1e3        #: per rad^2 beyond the joint limits
     pose_prior: float = 0.0    #: per nat of the mocap pose prior's NLL per frame (off: unmeasured)
@@ -183,6 +184,18 @@ def _joint_groups(body: BodyModel) -> dict[str, torch.Tensor]:
     return {"legs": legs, "upper": upper, "fingers": fingers, "right_fingers": right_fingers}
 
 
+def _knot_matrix(frames: int, step: int, dtype) -> torch.Tensor:
+    """(T, K) weights interpolating K knots (about ``step`` frames apart) linearly in time."""
+    count = max(2, math.ceil((frames - 1) / max(step, 1)) + 1)
+    at = torch.linspace(0, count - 1, frames, dtype=torch.float64)
+    low = at.floor().clamp(max=count - 2).long()
+    frac = at - low
+    weights = torch.zeros(frames, count, dtype=torch.float64)
+    weights[torch.arange(frames), low] = 1 - frac
+    weights[torch.arange(frames), low + 1] += frac
+    return weights.to(dtype)
+
+
 def solve_motion(
     body: BodyModel,
     shape: torch.Tensor,
@@ -301,10 +314,17 @@ def solve_motion(
     free_joints = (groups["legs"] | groups["upper"]).to(dtype)[None, :, None]
     free_frames = torch.ones(frames, 1, 1, dtype=dtype)
     free_frames[0] = free_frames[-1] = 0
-    d_angles = torch.zeros(frames, body.num_joints, 3, dtype=dtype, requires_grad=True)
-    d_root = torch.zeros(frames, 3, dtype=dtype, requires_grad=True)
+    # The legs' corrections are per frame (the feet land and lift within a frame or two); the
+    # upper body's and the root's are piecewise linear between knots, so that no single frame
+    # is kicked (Adam's per-parameter steps did that where the body met the table).
+    knots = _knot_matrix(frames, cfg.knot_step, dtype)                   # (T, K)
+    d_legs = torch.zeros(frames, body.num_joints, 3, dtype=dtype, requires_grad=True)
+    d_upper = torch.zeros(knots.shape[1], body.num_joints, 3, dtype=dtype, requires_grad=True)
+    d_root_k = torch.zeros(knots.shape[1], 3, dtype=dtype, requires_grad=True)
     d_trans = torch.zeros(frames, 3, dtype=dtype, requires_grad=True)
-    optim = torch.optim.Adam([d_angles, d_root, d_trans], lr=cfg.lr)
+    optim = torch.optim.Adam([d_legs, d_upper, d_root_k, d_trans], lr=cfg.lr)
+    legs = groups["legs"].to(dtype)[None, :, None]
+    upper_only = free_joints - legs
     prior_w = torch.ones(body.num_joints, dtype=dtype)
     prior_w[groups["legs"]] = 0.3
     smooth_w = torch.ones(body.num_joints, 1, dtype=dtype)
@@ -313,7 +333,9 @@ def solve_motion(
     edge = free_frames[:, :, 0]
 
     def evaluate():
-        angles = angles0 + d_angles * free_joints * free_frames
+        d_angles = d_legs * legs + torch.einsum("tk,kjc->tjc", knots, d_upper) * upper_only
+        d_root = knots @ d_root_k
+        angles = angles0 + d_angles * free_frames
         rotations = limits.from_angles(angles)
         rotations = torch.cat([(roma.rotvec_to_rotmat(d_root * edge) @ root0)[:, None],
                                rotations[:, 1:]], dim=1)
