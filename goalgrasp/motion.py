@@ -31,10 +31,13 @@ key                        dtype, shape             meaning
 ``support_vertices``       float32 (N, 3)           what the object rests on (a table), world
                                                     frame, meters; (0, 3) for none
 ``support_faces``          int32 (M, 3)             support triangles; (0, 3) for none
+``hand``                   str ()                   the grasping hand, ``"right"`` or ``"left"``
+``hand_vertex_ids``        int64 (K,)               all vertices of the grasping hand
 =========================  =======================  =============================================
 
-The two support keys are optional on reading (files written before supports read as no
-support).
+The two support keys and the two hand keys are optional on reading (files written before
+supports read as no support; files written before left-hand grasps, docs/hands.md, read as
+right-hand grasps, ``hand_vertex_ids`` then being ``right_hand_vertex_ids``).
 
 Two keys beyond that table are written too: ``schema_version`` (int64 (),
 :data:`SCHEMA_VERSION`) and ``meta`` (str (), a JSON object: object name and source, seeds,
@@ -74,10 +77,12 @@ MOTION_KEYS = (
     "right_hand_vertex_ids", "head_vertex_ids", "grasp_frame",
 )
 #: Keys written always but optional on reading (older files lack them).
-OPTIONAL_KEYS = ("support_vertices", "support_faces")
+OPTIONAL_KEYS = ("support_vertices", "support_faces", "hand", "hand_vertex_ids")
 _FLOATS = ("vertices", "joints", "rotations", "translation", "shape", "object_vertices",
            "object_pose")
 _INTS = ("faces", "parents", "object_faces", "right_hand_vertex_ids", "head_vertex_ids")
+#: The grasping hands a motion may have.
+HANDS = ("right", "left")
 _ROTATION_TOL = 1e-3
 
 
@@ -116,6 +121,9 @@ class Motion:
         support_vertices: (N, 3) float32 the support (e.g. a table), world frame, meters;
             (0, 3) for none.
         support_faces: (M, 3) int32 its triangles; (0, 3) for none.
+        hand: the grasping hand, ``"right"`` (default) or ``"left"``.
+        hand_vertex_ids: (K,) int64 all vertices of the grasping hand (default:
+            ``right_hand_vertex_ids``); what the hand metrics and hand views use.
     """
 
     fps: float
@@ -137,9 +145,15 @@ class Motion:
     meta: dict[str, Any] = field(default_factory=dict)
     support_vertices: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.float32))
     support_faces: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.int32))
+    hand: str = "right"
+    hand_vertex_ids: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.fps = float(self.fps)
+        self.hand = str(self.hand)
+        if self.hand_vertex_ids is None:
+            self.hand_vertex_ids = self.right_hand_vertex_ids
+        self.hand_vertex_ids = _as_array(self.hand_vertex_ids, np.int64)
         self.support_vertices = _as_array(self.support_vertices, np.float32).reshape(-1, 3)
         self.support_faces = _as_array(self.support_faces, np.int32).reshape(-1, 3)
         for name in _FLOATS:
@@ -312,6 +326,8 @@ def _problem(m: Motion) -> str | None:
         return f"fps must be a positive number, got {m.fps}"
     if not isinstance(m.body_model, str) or not m.body_model:
         return f"body_model must be a non-empty string, got {m.body_model!r}"
+    if m.hand not in HANDS:
+        return f"hand must be 'right' or 'left', got {m.hand!r}"
     if m.vertices.ndim != 3 or m.vertices.shape[2] != 3 or m.vertices.shape[0] < 1:
         return f"vertices must have shape (T, V, 3) with T >= 1, got {m.vertices.shape}"
     frames, num_v = m.vertices.shape[:2]
@@ -319,19 +335,14 @@ def _problem(m: Motion) -> str | None:
     if num_j < 1 or not all(m.joint_names):
         return "joint_names must hold J >= 1 non-empty names"
     checks = [
-        ("faces", m.faces, ("F", 3)), ("joints", m.joints, (frames, num_j, 3)),
-        ("parents", m.parents, (num_j,)), ("rotations", m.rotations, (frames, num_j, 3, 3)),
-        ("translation", m.translation, (frames, 3)), ("shape", m.shape, ("S",)),
-        ("object_vertices", m.object_vertices, ("N", 3)), ("object_faces", m.object_faces,
-                                                           ("M", 3)),
-        ("object_pose", m.object_pose, (4, 4)), ("right_hand_vertex_ids",
-                                                 m.right_hand_vertex_ids, ("K",)),
-        ("head_vertex_ids", m.head_vertex_ids, (2,)),
-        ("support_vertices", m.support_vertices, ("N", 3)),
-        ("support_faces", m.support_faces, ("M", 3)),
+        ("faces", ("F", 3)), ("joints", (frames, num_j, 3)), ("parents", (num_j,)),
+        ("rotations", (frames, num_j, 3, 3)), ("translation", (frames, 3)), ("shape", ("S",)),
+        ("object_vertices", ("N", 3)), ("object_faces", ("M", 3)), ("object_pose", (4, 4)),
+        ("right_hand_vertex_ids", ("K",)), ("head_vertex_ids", (2,)), ("hand_vertex_ids", ("K",)),
+        ("support_vertices", ("N", 3)), ("support_faces", ("M", 3)),
     ]
-    for name, array, expected in checks:
-        message = _shape_problem(name, array, expected)
+    for name, expected in checks:
+        message = _shape_problem(name, getattr(m, name), expected)
         if message:
             return message
     for name in (*_FLOATS, "support_vertices"):
@@ -345,6 +356,7 @@ def _problem(m: Motion) -> str | None:
         ("object_faces", m.object_faces, len(m.object_vertices), "vertices"),
         ("right_hand_vertex_ids", m.right_hand_vertex_ids, num_v, "vertices"),
         ("head_vertex_ids", m.head_vertex_ids, num_v, "vertices"),
+        ("hand_vertex_ids", m.hand_vertex_ids, num_v, "vertices"),
         ("support_faces", m.support_faces, len(m.support_vertices), "support vertices"),
     ):
         message = _index_problem(name, array, count, what)
@@ -383,6 +395,7 @@ def _arrays(m: Motion) -> dict[str, np.ndarray]:
     arrays["fps"] = np.array(m.fps, dtype=np.float64)
     arrays["joint_names"] = np.array(m.joint_names, dtype=np.str_)
     arrays["body_model"] = np.array(m.body_model, dtype=np.str_)
+    arrays["hand"] = np.array(m.hand, dtype=np.str_)
     arrays["grasp_frame"] = np.array(m.grasp_frame, dtype=np.int64)
     arrays["schema_version"] = np.array(SCHEMA_VERSION, dtype=np.int64)
     arrays["meta"] = np.array(canonical_json(m.meta), dtype=np.str_)
@@ -395,8 +408,8 @@ def save_motion(path: str | os.PathLike[str], motion: Motion, compress: bool = T
     Args:
         path: destination (conventionally ``motion.npz``); its folder must exist.
         motion: the motion.
-        compress: deflate the members (zlib level 6), or store them. Vertices are float32
-            and deflate poorly: for 90 Anny frames 13.5 MB in 0.6 s against 16.2 MB in 0.04 s.
+        compress: deflate the members (zlib level 6), or store them (float32 vertices deflate
+            poorly: 90 Anny frames 13.5 MB in 0.6 s against 16.2 MB in 0.04 s).
     Returns:
         The path written.
     Raises:
@@ -448,7 +461,7 @@ def load_motion(path: str | os.PathLike[str]) -> Motion:
             _check_kind(key, data[key], "fiu", "numeric")
         for key in _INTS:
             _check_kind(key, data[key], "iu", "integer")
-        for key in ("fps", "grasp_frame", "body_model"):
+        for key in ("fps", "grasp_frame", "body_model", "hand")[:4 if "hand" in data else 3]:
             if data[key].shape != ():
                 raise ValueError(f"key {key!r} must be a scalar, got shape {data[key].shape}")
         _check_kind("fps", data["fps"], "fiu", "a number")
@@ -462,6 +475,9 @@ def load_motion(path: str | os.PathLike[str]) -> Motion:
                     "numeric")
         _check_kind("support_faces", data.get("support_faces", np.zeros(0, np.int32)), "iu",
                     "integer")
+        _check_kind("hand_vertex_ids", data.get("hand_vertex_ids", np.zeros(0, int)), "iu",
+                    "integer")
+        _check_kind("hand", data.get("hand", np.array("right")), "U", "a string")
         meta: dict[str, Any] = {}
         if "meta" in data:
             _check_kind("meta", data["meta"], "U", "a JSON string")
@@ -475,7 +491,8 @@ def load_motion(path: str | os.PathLike[str]) -> Motion:
         fps=float(data["fps"]), body_model=str(data["body_model"][()]),
         joint_names=data["joint_names"].tolist(), grasp_frame=int(data["grasp_frame"]),
         meta=meta, **{key: data[key] for key in _FLOATS + _INTS},
-        **{key: data[key] for key in OPTIONAL_KEYS if key in data},
+        **{key: data[key] for key in OPTIONAL_KEYS if key in data and key != "hand"},
+        hand=str(data.get("hand", np.array("right"))[()]),
     )
     motion.validate(label=label)
     return motion
