@@ -27,17 +27,22 @@ import numpy as np
 import torch
 
 from goalgrasp.body import BodyModel, create_body, standing_pose
+from goalgrasp.body.mirror import Reflection, check_mirror_shape, mirror_pose
 from goalgrasp.features import goal_context
 from goalgrasp.goal_grasp import GoalGraspModel
+from goalgrasp.hands import HandChoice, check_hand, choose_hand
 from goalgrasp.motion import Motion
+from goalgrasp.motion_mirror import mirror_motion
 from goalgrasp.objects import ObjectMesh, place_object
 from goalgrasp.objects.catalogue import load_source
 from goalgrasp.objects.grasp_limits import hand_span, min_width
+from goalgrasp.objects.mirror import mirror_object, mirror_placement, mirror_support
 from goalgrasp.objects.support import Support, make_support
 from goalgrasp.refine.foot_contact import FootPlantConfig, plant_feet
 from goalgrasp.refine.gnet_refine import GNetRefineConfig
 from goalgrasp.refine.mnet_refine import MNetRefineConfig, refine_motions
 from goalgrasp.rollout import MotionModel, RolloutConfig, rollout
+from goalgrasp.rotations import heading_angle
 
 __all__ = ["START_DISTANCE", "check_graspable", "generate", "grasp", "resolve_start"]
 
@@ -177,6 +182,7 @@ def generate(
     gnet_refine_config: GNetRefineConfig | None = None,
     plant_config: FootPlantConfig | None = None,
     support: Support | str | Path | None = "table",
+    hand: str = "right",
 ) -> list[Motion]:
     """Generate ``samples`` motions of a body walking up to an object and grasping it.
 
@@ -206,17 +212,86 @@ def generate(
             from the start), ``"none"``, ``"box:W,D,H"`` (meters), a mesh file path, or a
             :class:`~goalgrasp.objects.support.Support`. The refinements keep the body out of
             it; the motions carry it.
+        hand: the grasping hand: ``"right"`` (default, the networks' own), ``"left"`` (the
+            right-hand motion of the scene mirrored across the start's sagittal plane,
+            mirrored back: :mod:`goalgrasp.hands`, ``docs/hands.md``) or ``"auto"`` (chosen
+            from the scene by :func:`goalgrasp.hands.choose_hand`).
     Returns:
         ``samples`` :class:`~goalgrasp.motion.Motion` objects (30 fps, world frame); each
         ``meta`` holds the seed, the sample index, whether the roll-out reached the grasp
-        (and why it stopped), its network steps, the refinement's start frame and the stage
-        times (seconds).
+        (and why it stopped), its network steps, the refinement's start frame, the stage
+        times (seconds), the grasping ``hand`` and ``hand_choice`` (how it was chosen).
     Raises:
         FileNotFoundError: missing default weights (the message says how to train them).
         ValueError: bad inputs (one line saying what and how to fix it).
     """
+    mode = check_hand(hand)
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
         raise ValueError(f"samples must be a positive int, got {samples!r}.")
+    options = dict(samples=samples, seed=seed, refine=refine, progress=progress, plant=plant,
+                   rollout_config=rollout_config, refine_config=refine_config,
+                   gnet_refine_config=gnet_refine_config, plant_config=plant_config)
+    gnet, mnet, body_model = _models(body, gnet, mnet)
+    models = dict(body=body_model, gnet=gnet, mnet=mnet)
+    choice = HandChoice(mode, mode, "given")
+    if mode == "right":
+        motions = _generate(object, object_position, object_yaw, shape, start_position,
+                            start_heading, start_pose, support=support, **models, **options)
+    else:
+        obj = _object(object)
+        placed = place_object(obj, object_position, object_yaw)
+        shp = _shape(body_model, shape)
+        start_r, start_t = resolve_start(body_model, shp.to(body_model.device),
+                                         np.asarray(placed.centre, np.float64),
+                                         start_position, start_heading, start_pose)
+        # The mirror plane: the given heading as is (an axis-aligned plane mirrors exactly).
+        heading = (float(start_heading) if start_heading is not None
+                   else float(heading_angle(start_r[0].double())))
+        if mode == "auto":
+            choice = choose_hand(placed, start_t[:2].numpy(), heading)
+        if choice.hand == "right":
+            motions = _generate(obj, object_position, object_yaw, shp[0], None, None,
+                                (start_r, start_t), support=support, **models, **options)
+        else:
+            motions = _generate_left(obj, placed, object_position, object_yaw, shp,
+                                     (start_r, start_t), heading, support, models, options)
+    for m in motions:
+        m.meta.update(hand=choice.hand, hand_choice=choice.meta())
+    return motions
+
+
+def _shape(body: BodyModel, shape) -> torch.Tensor:
+    """(1, S) float32 CPU body shape (default: the backend's average adult)."""
+    shp = body.default_shape()[0] if shape is None else torch.as_tensor(shape)
+    shp = shp.to(torch.float32).reshape(1, -1).cpu()
+    if shp.shape[1] != body.shape_dim:
+        raise ValueError(f"shape must have {body.shape_dim} values for {body.name!r}, got "
+                         f"{shp.shape[1]}.")
+    return shp
+
+
+def _generate_left(obj, placed, object_position, object_yaw, shp, start, heading, support,
+                   models, options):
+    """Left-hand motions: the right-hand motions of the mirrored scene, mirrored back."""
+    body = models["body"]
+    check_mirror_shape(body, shp)
+    reflection = Reflection.sagittal(start[1][:2].numpy(), heading)
+    sup = make_support(support, placed, start[1][:2].numpy())
+    position, yaw = mirror_placement(reflection, object_position, object_yaw)
+    dtype = body.dtype
+    rot, trans = mirror_pose(body, start[0][None].to(dtype), start[1][None].to(dtype),
+                             reflection, shp)
+    motions = _generate(mirror_object(obj), position, yaw, shp[0], None, None,
+                        (rot[0].float(), trans[0].float()),
+                        support=mirror_support(reflection, sup), **models, **options)
+    return [mirror_motion(m, body, reflection) for m in motions]
+
+
+def _generate(object, object_position, object_yaw, shape, start_position, start_heading,
+              start_pose, *, samples, seed, body, gnet, mnet, refine, progress, plant,
+              rollout_config, refine_config, gnet_refine_config, plant_config, support
+              ) -> list[Motion]:
+    """Right-hand motions (:func:`generate`'s arguments; the models already loaded)."""
     gnet, mnet, body_model = _models(body, gnet, mnet)
     obj = _object(object)
     placed = place_object(obj, object_position, object_yaw)
@@ -227,11 +302,7 @@ def generate(
                          f"{MAX_OBJECT_HEIGHT - (centre[2] - float(object_position[2])):.2f} m "
                          "high (the models learned supports of 0-1.1 m)")
     dev = mnet.device
-    shp = (body_model.default_shape()[0] if shape is None else torch.as_tensor(shape))
-    shp = shp.to(torch.float32).reshape(1, -1).cpu()
-    if shp.shape[1] != body_model.shape_dim:
-        raise ValueError(f"shape must have {body_model.shape_dim} values for "
-                         f"{body_model.name!r}, got {shp.shape[1]}.")
+    shp = _shape(body_model, shape)
     check_graspable(obj, body_model, shp)
     start_r, start_t = resolve_start(body_model, shp.to(body_model.device), centre,
                                      start_position, start_heading, start_pose)
@@ -298,6 +369,7 @@ def grasp(
     refine: bool = True,
     gnet: GoalGraspModel | str | Path | None = None,
     support: Support | str | Path | None = "table",
+    hand: str = "right",
 ) -> list[Motion]:
     """``samples`` GNet goal grasps of a placed object, each a one-frame
     :class:`~goalgrasp.motion.Motion` carrying the support (the ``goalgrasp grasp`` command).
@@ -307,9 +379,13 @@ def grasp(
             :func:`generate` (the start only sets the approach direction, default -x).
         refine: run the GNet refinement (with the support term).
         gnet: a :class:`GoalGraspModel`, a checkpoint path, or None (shipped weights).
+        hand: ``"right"``, ``"left"`` or ``"auto"`` as :func:`generate` (the start faces the
+            object, so ``"auto"`` looks at the handle only); the mirror plane is the vertical
+            plane through the start and the object's centre.
     Raises:
         ValueError: an object wider than a hand, a bad support (one line).
     """
+    mode = check_hand(hand)
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
         raise ValueError(f"samples must be a positive int, got {samples!r}.")
     model = gnet if isinstance(gnet, GoalGraspModel) else GoalGraspModel.load(gnet)
@@ -319,11 +395,26 @@ def grasp(
     start = (np.asarray(placed.centre[:2], np.float64) - [START_DISTANCE, 0.0]
              if start_position is None else np.asarray(start_position, np.float64))
     sup = make_support(support, placed, start)
+    to_object = np.asarray(placed.centre[:2], np.float64) - start
+    heading = math.atan2(to_object[1], to_object[0])
+    choice = (choose_hand(placed, start, heading) if mode == "auto"
+              else HandChoice(mode, mode, "given"))
+    reflection = Reflection.sagittal(start, heading)
+    if choice.hand == "left":
+        check_mirror_shape(model.body, model.body.default_shape())
+        obj, sup = mirror_object(obj), mirror_support(reflection, sup)
+        object_position, object_yaw = mirror_placement(reflection, object_position, object_yaw)
+        placed = place_object(obj, object_position, object_yaw)
     grasps = model.sample(obj, object_position, object_yaw, start_position=start, n=samples,
                           seed=seed, refine=refine,
                           support=None if sup.empty else sup.signed_distance)
-    return [Motion.from_parameters(
+    motions = [Motion.from_parameters(
         model.body, grasps.rotations[i:i + 1], grasps.translation[i:i + 1], grasps.shape[i],
         placed, 0, support=sup, meta={"source": "GNet", "refined": grasps.refined,
                                       "seed": int(seed), "sample": i, "support": sup.source})
         for i in range(samples)]
+    if choice.hand == "left":
+        motions = [mirror_motion(m, model.body, reflection) for m in motions]
+    for m in motions:
+        m.meta.update(hand=choice.hand, hand_choice=choice.meta())
+    return motions
