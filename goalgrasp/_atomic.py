@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import os
+import shutil
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["atomic_path"]
+__all__ = ["atomic_path", "staging"]
 
 
 @contextmanager
@@ -31,3 +32,27 @@ def atomic_path(path: Path) -> Iterator[Path]:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+class staging:
+    """Write into a temporary folder beside ``out`` and move the files in only on success."""
+
+    def __init__(self, out: Path) -> None:
+        self.out = Path(out)
+
+    def __enter__(self) -> Path:
+        try:
+            self.out.mkdir(parents=True, exist_ok=True)
+            self.tmp = Path(tempfile.mkdtemp(prefix=".goalgrasp-", dir=self.out))
+        except OSError as exc:
+            raise OSError(f"cannot write to output folder {self.out}: {exc.strerror}; "
+                          "choose another --out") from None
+        return self.tmp
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        try:
+            if exc_type is None:
+                for item in self.tmp.iterdir():
+                    os.replace(item, self.out / item.name)
+        finally:
+            shutil.rmtree(self.tmp, ignore_errors=True)

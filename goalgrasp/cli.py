@@ -16,11 +16,11 @@ import argparse
 import logging
 import math
 import os
-import shutil
 import sys
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
+
+from goalgrasp._atomic import staging as _staging
 
 __all__ = ["main"]
 
@@ -57,6 +57,11 @@ def _add_placement(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--start-yaw", type=float, default=None, metavar="DEG",
                         help="body heading, degrees, 0 = facing +x, counter-clockwise "
                         "(default: facing the object)")
+
+
+def _add_hand(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--hand", default="right", choices=["right", "left", "auto"],
+                        help="the grasping hand; auto: chosen per scene (docs/hands.md)")
 
 
 def _add_support(parser: argparse.ArgumentParser) -> None:
@@ -141,11 +146,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("motion", type=Path, help="a motion.npz")
     p.add_argument("--out", type=Path, default=None, help="output .mp4 (default: beside MOTION)")
     p.add_argument("--size", default="640x480", help="WIDTHxHEIGHT in pixels")
-    p.add_argument("--azimuth", type=float, default=-45.0, metavar="DEG",
-                   help="camera direction relative to the body's heading (0: in front)")
+    p.add_argument("--azimuth", type=float, default=None, metavar="DEG",
+                   help="camera direction relative to the body's heading (0: in front; "
+                   "default: -45, or 45 for a left-hand motion)")
     p.add_argument("--elevation", type=float, default=15.0, metavar="DEG")
     p.add_argument("--hand-view", action="store_true",
-                   help="inset a close-up of the right hand at the grasp in every frame")
+                   help="inset a close-up of the grasping hand at the grasp in every frame")
     _add_common(p)
     p = sub.add_parser("view", help="write a motion's HTML viewer and open it in a browser")
     p.add_argument("motion", type=Path, help="a motion.npz")
@@ -166,6 +172,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mnet", type=Path, default=None, help="an MNet checkpoint (default: shipped)")
     p.add_argument("--out", required=True, type=Path, help="output folder")
     _add_support(p)
+    _add_hand(p)
     _add_common(p)
 
     p = sub.add_parser("grasp", help="goal grasps of a placed object by GNet (default weights)")
@@ -177,6 +184,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a GNet checkpoint (default: the shipped goalgrasp/weights/gnet_anny.pt)")
     p.add_argument("--out", required=True, type=Path, help="output folder")
     _add_support(p)
+    _add_hand(p)
     _add_common(p)
 
     p = sub.add_parser("pose", help="write the default body standing before a placed object")
@@ -307,7 +315,7 @@ def _cmd_generate(args: argparse.Namespace) -> None:
     motions = generate(obj, obj_position, math.radians(args.object_yaw), start_position=start,
                        start_heading=heading, samples=args.samples, seed=args.seed, body=body,
                        gnet=args.gnet, mnet=args.mnet, progress=not args.quiet,
-                       support=args.support)
+                       support=args.support, hand=args.hand)
     writers = {
         "npz": lambda path, m: save_motion(path, m),
         "glb": lambda path, m: write_glb(path, m, body),
@@ -345,7 +353,8 @@ def _cmd_grasp(args: argparse.Namespace) -> None:
     start = args.start_position or _default_start(obj_position)
     motions = grasp(obj, obj_position, math.radians(args.object_yaw), start_position=start,
                     samples=args.samples, seed=args.seed, refine=not args.no_refine,
-                    gnet=(model := GoalGraspModel.load(args.weights)), support=args.support)
+                    gnet=(model := GoalGraspModel.load(args.weights)), support=args.support,
+                    hand=args.hand)
     with _staging(args.out) as stage:
         for i, motion in enumerate(motions):
             name = "grasp" if len(motions) == 1 else f"grasp_{i:03d}"
@@ -353,30 +362,6 @@ def _cmd_grasp(args: argparse.Namespace) -> None:
             write_glb(stage / f"{name}.glb", motion, model.body)
     sys.stdout.write(f"wrote {len(motions)} goal grasp(s) to {args.out} (.npz in the motion "
                      "format, one frame; .glb to view)\n")
-
-
-class _staging:
-    """Write into a temporary folder beside ``out`` and move the files in only on success."""
-
-    def __init__(self, out: Path) -> None:
-        self.out = Path(out)
-
-    def __enter__(self) -> Path:
-        try:
-            self.out.mkdir(parents=True, exist_ok=True)
-            self.tmp = Path(tempfile.mkdtemp(prefix=".goalgrasp-", dir=self.out))
-        except OSError as exc:
-            raise OSError(f"cannot write to output folder {self.out}: {exc.strerror}; "
-                          "choose another --out") from None
-        return self.tmp
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        try:
-            if exc_type is None:
-                for item in self.tmp.iterdir():
-                    os.replace(item, self.out / item.name)
-        finally:
-            shutil.rmtree(self.tmp, ignore_errors=True)
 
 
 def _cmd_render(args: argparse.Namespace) -> None:

@@ -7,8 +7,11 @@ are conjugated (:func:`~goalgrasp.body.mirror.mirror_pose`), every point is refl
 object and the support are reflected with their faces' winding flipped (so they still face
 outwards), the object pose becomes ``W pose diag(M, 1)`` (the pose of the mirrored canonical
 mesh), and the grasping hand changes side. Mirroring twice gives the motion back (to float32
-rounding). The body's own triangles are kept: reflected and re-indexed by the twin map, they
-are the body's triangles with outward winding.
+rounding). The body's vertices and joints are skinned again from the mirrored pose, so the
+motion stays the body model's own (its exports check that); they are the reflected vertices
+re-indexed by the twin map within the rig's symmetry (Anny: under a millimetre, its neck
+joints being up to 1 mm off the centre line). The body's own triangles are kept: reflected
+and re-indexed, they are the body's triangles with outward winding.
 
 Conventions: world frame, meters, +z up.
 """
@@ -17,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
 import torch
 
 from goalgrasp.body.base import BodyModel
@@ -32,6 +36,20 @@ def other_hand(hand: str) -> str:
     if hand not in ("right", "left"):
         raise ValueError(f"hand must be 'right' or 'left', got {hand!r}.")
     return "left" if hand == "right" else "right"
+
+
+def _skin(body: BodyModel, rot: torch.Tensor, trans: torch.Tensor, shape: torch.Tensor,
+          chunk: int = 64) -> tuple[np.ndarray, np.ndarray]:
+    """(T, V, 3) vertices and (T, J, 3) joints, float32, of a pose sequence."""
+    vertices, joints = [], []
+    rot, trans = rot.to(body.device, body.dtype), trans.to(body.device, body.dtype)
+    with torch.no_grad():
+        rest = body.rest(shape)
+        for start in range(0, len(rot), chunk):
+            out = body.pose(rest, rot[start:start + chunk], trans[start:start + chunk])
+            vertices.append(out.vertices.float().cpu().numpy())
+            joints.append(out.joints.float().cpu().numpy())
+    return np.concatenate(vertices), np.concatenate(joints)
 
 
 def mirror_motion(motion: Motion, body: BodyModel, reflection: Reflection) -> Motion:
@@ -52,19 +70,18 @@ def mirror_motion(motion: Motion, body: BodyModel, reflection: Reflection) -> Mo
                          f"({motion.num_vertices} vertices), not {body.name!r} "
                          f"({body.num_vertices}); pass its body model.")
     twin = vertex_mirror_map(body)
-    joints = body.roles.mirror.numpy()
     shape = torch.as_tensor(motion.shape, dtype=body.dtype, device=body.device).reshape(1, -1)
     rot, trans = mirror_pose(body, torch.as_tensor(motion.rotations, dtype=torch.float64),
                              torch.as_tensor(motion.translation, dtype=torch.float64),
                              reflection, shape)
+    vertices, joints = _skin(body, rot, trans, shape)
     meta = dict(motion.meta)
     hand = other_hand(motion.hand)
     if "hand" in meta:
         meta["hand"] = hand
     out = dataclasses.replace(
         motion,
-        vertices=reflection.points(motion.vertices[:, twin]),
-        joints=reflection.points(motion.joints[:, joints]),
+        vertices=vertices, joints=joints,
         rotations=rot.float().numpy(), translation=trans.float().numpy(),
         object_vertices=reflection.points(motion.object_vertices),
         object_faces=flip_faces(motion.object_faces),

@@ -6,8 +6,9 @@ with the shared metrics (:mod:`goalgrasp.metrics`, DESIGN §9), for GNet's raw o
 for the refined output, and for the corpus grasp itself as a reference:
 
 - ``holds``: percent of grasps whose thumb and two other fingers touch (5 mm);
-- ``penetration_mm``: deepest right-hand vertex inside the object, mm (mean over grasps;
-  ``penetration_median_mm`` the median), and ``inside_share``: percent of hand vertices inside;
+- ``penetration_mm``: deepest vertex of the grasping hand (GNet's: the right) inside the
+  object, mm (mean over grasps; ``penetration_median_mm`` the median), and
+  ``inside_share``: percent of hand vertices inside;
 - ``head_error_deg``: angle between the head direction and the head-to-object-centre direction;
 - ``sole_height_cm``: |height of the lowest sole vertex| (0 = standing on the ground;
   ``soles_within_1cm``: percent of grasps with it at most 1 cm);
@@ -26,6 +27,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from goalgrasp.body.mirror import hand_regions
 from goalgrasp.data.sequence import load_sequence, resolve_object
 from goalgrasp.features import object_centre_local
 from goalgrasp.goal_grasp import GoalGraspModel
@@ -60,6 +62,7 @@ def grasp_metrics(
     shape: torch.Tensor,
     surfaces: PosedSurfaces,
     centres: torch.Tensor,
+    hand: str = "right",
 ) -> dict[str, np.ndarray]:
     """Per-grasp metrics (module docstring) of B grasps, each with its own posed object.
 
@@ -68,13 +71,15 @@ def grasp_metrics(
         rotations, translation, shape: (B, J, 3, 3), (B, 3), (B, S) world-frame grasps.
         surfaces: the B grasps' posed objects.
         centres: (B, 3) object centres (what the head should look at), meters.
+        hand: the grasping hand whose vertices are measured (GNet's grasps are right-hand).
     Returns:
         name -> (B,) arrays: holds (bool), penetration_mm, inside_share, head_error_deg,
         sole_height_cm.
     """
     body, r = model.body, model.body.regions
-    ids = torch.cat([r.right_hand, r.head_pair, r.soles]).to(rotations.device)
-    n_hand = len(r.right_hand)
+    hand_ids, fingers = hand_regions(body, hand)
+    ids = torch.cat([hand_ids, r.head_pair, r.soles]).to(rotations.device)
+    n_hand = len(hand_ids)
     with torch.no_grad():
         verts = body(rotations, translation, shape, ids).vertices.cpu()
     hand = verts[:, :n_hand]
@@ -82,7 +87,7 @@ def grasp_metrics(
     for i in range(len(surfaces)):
         surf = surfaces[i]
         mask = contact_mask(hand[i], surf)
-        out["holds"].append(grasp_holds(finger_contacts(mask, r.right_fingers, r.right_hand)))
+        out["holds"].append(grasp_holds(finger_contacts(mask, fingers, hand_ids)))
         pen = hand_penetration(hand[i], surf)
         out["penetration_mm"].append(pen.depth_mm)
         out["inside_share"].append(pen.inside_share * 100.0)

@@ -2,9 +2,11 @@
 
 Per motion (:func:`motion_metrics`; units in the names):
 
-- ``holds``: at the grasp frame, the thumb and two other right fingers within 5 mm of the
-  object; ``penetration_mm``: the deepest right-hand vertex inside it, and ``inside_pct``: the
-  share of right-hand vertices inside;
+- ``holds``: at the grasp frame, the thumb and two other fingers of the grasping hand
+  (``motion.hand``; the left hand's are the mirror twins of the right's) within 5 mm of the
+  object; ``penetration_mm``: the deepest vertex of that hand inside it, and ``inside_pct``:
+  the share of that hand's vertices inside; ``hand_side_cm``: how far the grasping hand's
+  centre is on its own side of the pelvis at the grasp (negative: across the body's midline);
 - ``foot_sliding_pct``: the paper's foot sliding on the whole mesh;
 - ``ground_penetration_pct``: frames whose lowest vertex is below -1 cm, ``ground_min_cm``: the
   lowest height, ``floating_pct``: frames whose lowest vertex is above 2 cm;
@@ -35,6 +37,7 @@ import numpy as np
 import torch
 
 from goalgrasp.body import BodyModel, create_body
+from goalgrasp.body.mirror import hand_regions
 from goalgrasp.metrics import (
     contact_mask,
     finger_contacts,
@@ -85,7 +88,7 @@ def motion_metrics(motion: Motion, body: BodyModel | None = None,
     regions = body.regions
     v = torch.as_tensor(motion.vertices)
     g = int(motion.grasp_frame)
-    hand_ids = regions.right_hand
+    hand_ids, fingers = hand_regions(body, motion.hand)  # the grasping hand's
     hand = v[g, hand_ids]
     mask = contact_mask(hand, surface)
     pen = hand_penetration(hand, surface)
@@ -100,9 +103,13 @@ def motion_metrics(motion: Motion, body: BodyModel | None = None,
                                                                  regions.right_sole)]
     gait = gait_figures(joints[:, 0], feet[0], feet[1], motion.fps)
     distance = float(np.linalg.norm(motion.translation[0, :2] - centre[:2]))
+    heading = motion.heading(g)
+    lateral = float((hand.double().mean(0)[:2].numpy() - motion.joints[g, 0, :2])
+                    @ np.array([-math.sin(heading), math.cos(heading)]))
     out: dict[str, Any] = {
-        "holds": bool(grasp_holds(finger_contacts(mask, regions.right_fingers, hand_ids))),
+        "holds": bool(grasp_holds(finger_contacts(mask, fingers, hand_ids))),
         "penetration_mm": pen.depth_mm,
+        "hand_side_cm": 100.0 * (lateral if motion.hand == "left" else -lateral),
         "inside_pct": pen.inside_share * 100.0,
         "foot_sliding_pct": foot_sliding(v, motion.fps),
         "ground_penetration_pct": ground.penetration_share * 100.0,

@@ -208,7 +208,7 @@ def results_markdown(results: dict[str, Any]) -> str:
               "frames at 30 fps (whole mesh; CMU clips: their foot joints, so compare them in "
               "the gait table's foot-points column, measured alike on every source).",
               "- ground min: lowest vertex height over the motion (CMU: foot joint centres, "
-              "which sit a few cm above the skin); hand penetration: deepest right-hand vertex "
+              "which sit a few cm above the skin); hand penetration: deepest grasping-hand vertex "
               "inside the object at the grasp frame; head error: mean angle between the head "
               "direction and the head-to-object direction over the last second.",
               "- max vertex speed: the fastest vertex between two frames (jumps); time / "
@@ -291,7 +291,7 @@ def write_plots(out: Path, rows: list[dict[str, Any]],
     files.append("foot_sliding_vs_distance.svg")
     for key, name, title, label in (
             ("penetration_mm", "penetration_hist.svg", "Hand penetration at the grasp frame",
-             "deepest right-hand vertex inside the object (mm)"),
+             "deepest grasping-hand vertex inside the object (mm)"),
             ("head_error_last_s_deg", "head_error_hist.svg", "Head orientation error",
              "mean angle over the last second (deg)")):
         groups = {"generated": values(gen, key)} if gen else {}
@@ -308,9 +308,9 @@ def write_plots(out: Path, rows: list[dict[str, Any]],
 
 # --- grasp pictures -----------------------------------------------------------------------------
 def grasp_thumbnail(motion: Any, size: int = 160, holds: bool | None = None) -> np.ndarray:
-    """(size, 2 * size, 3) uint8: the grasp frame seen from the body's front-right, whole body
-    (left) and the right hand with the object (right); a 3-pixel frame green when ``holds``,
-    red when not (none when None)."""
+    """(size, 2 * size, 3) uint8: the grasp frame seen from the body's front, on the side of
+    the grasping hand (45 degrees), whole body (left) and the grasping hand with the object
+    (right); a 3-pixel frame green when ``holds``, red when not (none when None)."""
     from goalgrasp.export import Ground, MeshItem, frame_points, render
     from goalgrasp.export.video import OBJECT, SKIN
 
@@ -318,10 +318,10 @@ def grasp_thumbnail(motion: Any, size: int = 160, holds: bool | None = None) -> 
     v = motion.vertices[g]
     obj = MeshItem(motion.object_vertices, motion.object_faces, OBJECT, smooth=False)
     body = MeshItem(v, motion.faces, SKIN, cull_back=True)
-    az = math.degrees(motion.heading(g)) - 45.0
+    az = math.degrees(motion.heading(g)) + (45.0 if motion.hand == "left" else -45.0)
     whole = frame_points(np.concatenate([v, motion.object_vertices]), az, 15.0, width=size,
                          height=size, margin=0.05)
-    hand = v[motion.right_hand_vertex_ids]
+    hand = v[motion.hand_vertex_ids]
     close = frame_points(np.concatenate([hand, motion.object_vertices]), az, 25.0, width=size,
                          height=size, margin=0.12)
     image = np.concatenate([render([body, obj], whole, ground=Ground()),

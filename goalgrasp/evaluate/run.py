@@ -102,6 +102,8 @@ class EvaluateConfig:
     support: str = "table"
     """What the objects rest on, as ``generate --support`` takes it (default: a corpus-sized
     table under each object, its top the object's bottom)."""
+    hand: str = "right"
+    """The grasping hand, as ``generate --hand``: right, left or auto (``docs/hands.md``)."""
     gso_dir: str | None = None
     """GSO folder for the ``gso:`` objects of a grasp corpus or of reference sequences."""
     smplx_model: str | None = None
@@ -155,6 +157,8 @@ def _fingerprint(cfg: EvaluateConfig) -> str:
     key = {"seed": cfg.seed, "samples": cfg.samples, "scenarios": asdict(cfg.scenario_config()),
            "refine": cfg.refine, "weights": weights, "schema": SCHEMA_VERSION,
            "support": cfg.support}
+    if cfg.hand != "right":  # right-hand runs keep the fingerprints they had
+        key["hand"] = cfg.hand
     return hashlib.sha1(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -215,7 +219,7 @@ class _Generator:
                            shape=sc.shape, start_position=sc.start_position,
                            start_heading=sc.start_heading, samples=cfg.samples, seed=sc.seed,
                            body=self.body, gnet=self.gnet, mnet=self.mnet, refine=cfg.refine,
-                           progress=False, support=cfg.support)
+                           progress=False, support=cfg.support, hand=cfg.hand)
         per_motion = (time.perf_counter() - clock) / len(motions)
         rows = []
         for m in motions:
@@ -224,6 +228,7 @@ class _Generator:
             row["metrics_s"] = time.perf_counter() - clock
             row.update(sc.row())
             i = int(m.meta["sample"])
+            row.update(hand=m.hand, hand_reason=m.meta["hand_choice"]["reason"])
             row.update(source=GENERATED, sample=i, stop_reason=m.meta.get("stop_reason"),
                        mnet_steps=m.meta.get("mnet_steps"), seconds_per_motion=per_motion)
             row.update({k: v / cfg.samples for k, v in m.meta["stage_seconds"].items()})
@@ -380,6 +385,8 @@ def add_evaluate_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--support", default="table", metavar="SUPPORT",
                    help="what the objects rest on: table (default), none, box:W,D,H or a mesh "
                    "file, as in generate")
+    p.add_argument("--hand", default="right", choices=["right", "left", "auto"],
+                   help="the grasping hand, as in generate (auto: chosen per scenario)")
     p.add_argument("--gso-dir", default=None, help="GSO folder for gso: objects")
     p.add_argument("--smplx-model", default=None, help="SMPL-X model, for GRAB references")
     p.add_argument("--grid-max", type=int, default=48,
@@ -412,7 +419,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
         max_reference=args.max_reference,
         cmu=tuple(args.cmu) if isinstance(args.cmu, list) else args.cmu, gnet=args.gnet,
         mnet=args.mnet,
-        refine=not args.no_refine, support=args.support,
+        refine=not args.no_refine, support=args.support, hand=args.hand,
         gso_dir=args.gso_dir, smplx_model=args.smplx_model,
         grid_max=args.grid_max, save_motions=args.save_motions, restart=args.restart,
         progress=not args.quiet)

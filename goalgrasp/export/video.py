@@ -2,13 +2,14 @@
 
 Conventions: z-up world, meters; camera azimuth / elevation in degrees as in
 :mod:`goalgrasp.export.camera`. The default camera is fixed for the whole motion: it frames
-every body vertex of every frame and the object, looking from the front-right of the body's
-heading at the grasp frame (45 degrees to its right, 15 degrees above), so the right hand
+every body vertex of every frame and the object, looking from the front of the body's
+heading at the grasp frame on the side of the grasping hand (``motion.hand``: 45 degrees to
+its right for the right hand, to its left for the left, 15 degrees above), so the hand
 reaching is seen.
 
 Hand view (``write_video(..., hand_view=True)``): a second fixed camera, :func:`hand_camera`,
-frames the right hand (``motion.right_hand_vertex_ids``) as it is at ``motion.grasp_frame``,
-closer and from higher up on the body's right; its picture is inset in the top-right corner of
+frames the grasping hand (``motion.hand_vertex_ids``) as it is at ``motion.grasp_frame``,
+closer and from higher up on that hand's side; its picture is inset in the top-right corner of
 every frame (:data:`HAND_INSET` of the width and height, with a thin dark border), so the
 output keeps its size. It costs one more render per frame, over fewer pixels.
 
@@ -37,8 +38,8 @@ from goalgrasp.export.png import save_png
 from goalgrasp.export.render import Ground, MeshItem, render
 from goalgrasp.motion import Motion
 
-__all__ = ["write_video", "render_frames", "default_camera", "hand_camera", "inset_size",
-           "find_ffmpeg", "HAND_INSET"]
+__all__ = ["write_video", "render_frames", "default_camera", "hand_camera", "hand_side",
+           "inset_size", "find_ffmpeg", "HAND_INSET"]
 
 SKIN, OBJECT = (0.85, 0.66, 0.55), (0.25, 0.45, 0.8)
 #: Colour of the support (a table), as the corpus pictures draw tables (``render.box_item``).
@@ -58,8 +59,13 @@ def find_ffmpeg() -> str | None:
         return shutil.which("ffmpeg")
 
 
+def hand_side(motion: Motion) -> float:
+    """-1 for a right-hand motion, +1 for a left-hand one (camera azimuths turn with it)."""
+    return 1.0 if motion.hand == "left" else -1.0
+
+
 def default_camera(motion: Motion, size: tuple[int, int] = (640, 480),
-                   azimuth_offset_deg: float = -45.0, elevation_deg: float = 15.0,
+                   azimuth_offset_deg: float | None = None, elevation_deg: float = 15.0,
                    fov_deg: float = 40.0) -> Camera:
     """A fixed camera showing the whole motion (every frame's body and the object).
 
@@ -67,10 +73,13 @@ def default_camera(motion: Motion, size: tuple[int, int] = (640, 480),
         motion: the motion.
         size: (width, height) in pixels.
         azimuth_offset_deg: camera direction relative to the body's heading at the grasp
-            frame, degrees counter-clockwise (0: in front, facing the body; -45: front-right).
+            frame, degrees counter-clockwise (0: in front, facing the body; -45: front-right);
+            None: 45 degrees towards the grasping hand (-45 for the right, 45 for the left).
         elevation_deg: degrees above the horizontal.
         fov_deg: vertical field of view, degrees.
     """
+    if azimuth_offset_deg is None:
+        azimuth_offset_deg = 45.0 * hand_side(motion)
     heading = math.degrees(motion.heading(motion.grasp_frame))
     step = max(1, motion.num_frames // 30)
     points = np.concatenate([motion.vertices[::step].reshape(-1, 3),
@@ -85,24 +94,27 @@ def inset_size(size: tuple[int, int]) -> tuple[int, int]:
 
 
 def hand_camera(motion: Motion, size: tuple[int, int] = (230, 173),
-                azimuth_offset_deg: float = -70.0, elevation_deg: float = 35.0,
+                azimuth_offset_deg: float | None = None, elevation_deg: float = 35.0,
                 fov_deg: float = 40.0, pad: float = 0.04) -> Camera:
-    """A fixed close-up camera on the right hand as it is at the grasp frame.
+    """A fixed close-up camera on the grasping hand as it is at the grasp frame.
 
     Args:
-        motion: the motion (``right_hand_vertex_ids`` and ``grasp_frame`` are used).
+        motion: the motion (``hand_vertex_ids``, ``hand`` and ``grasp_frame`` are used).
         size: (width, height) in pixels, by default the inset of a 640x480 frame
             (:func:`inset_size`).
         azimuth_offset_deg: camera direction relative to the body's heading at the grasp
-            frame, degrees counter-clockwise (0: in front, facing the body; -90: its right).
+            frame, degrees counter-clockwise (0: in front, facing the body; -90: its right);
+            None: 70 degrees towards the grasping hand (-70 right, 70 left).
         elevation_deg: degrees above the horizontal.
         fov_deg: vertical field of view, degrees.
         pad: meters added on every side of the hand's bounding box, so that the grasped part
             of the object is seen around it.
     """
-    hand = motion.vertices[motion.grasp_frame, motion.right_hand_vertex_ids]  # (K, 3)
+    if azimuth_offset_deg is None:
+        azimuth_offset_deg = 70.0 * hand_side(motion)
+    hand = motion.vertices[motion.grasp_frame, motion.hand_vertex_ids]  # (K, 3)
     if len(hand) == 0:
-        raise ValueError("the motion has no right-hand vertices (right_hand_vertex_ids is "
+        raise ValueError("the motion has no grasping-hand vertices (hand_vertex_ids is "
                          "empty); render it without hand_view.")
     lo, hi = hand.min(0) - pad, hand.max(0) + pad
     box = np.stack(np.meshgrid(*zip(lo, hi, strict=True), indexing="ij"), -1).reshape(-1, 3)

@@ -24,8 +24,9 @@ binary arrays little-endian, base64, each deflated with zlib when ``"encoding"``
   plane of low bytes and a plane of high bytes (small deltas make long runs that deflate
   well);
 - ``object.vertices`` float32 (N, 3) world frame and ``object.faces`` uint32 (M, 3);
-- ``fps``, ``frames``, ``grasp_frame``, ``title`` and the initial ``view`` (target, distance,
-  azimuth and elevation in degrees, as :mod:`goalgrasp.export.camera`).
+- ``fps``, ``frames``, ``grasp_frame``, ``hand`` (the grasping hand), ``title`` and the
+  initial ``view`` (target, distance, azimuth and elevation in degrees, as
+  :mod:`goalgrasp.export.camera`: from the front, 45 degrees towards the grasping hand).
 
 The body is a three.js ``BufferGeometry`` whose positions (and normals) are rewritten for each
 shown frame; the object's is fixed. The page exposes ``window.goalgraspViewer`` (``ready``,
@@ -83,7 +84,8 @@ def _view(motion: Motion) -> dict:
     heading = math.degrees(motion.heading(motion.grasp_frame))
     fov = 40.0
     return {"target": ((lo + hi) / 2.0).tolist(), "distance": 1.1 * radius /
-            math.sin(math.radians(fov) / 2.0), "azimuth_deg": heading - 45.0,
+            math.sin(math.radians(fov) / 2.0),
+            "azimuth_deg": heading + (45.0 if motion.hand == "left" else -45.0),
             "elevation_deg": 15.0, "fov_deg": fov}
 
 
@@ -97,6 +99,7 @@ def viewer_data(motion: Motion, *, title: str | None = None, compress: bool = Tr
         "encoding": "deflate" if compress else "raw",
         "title": title or str(motion.meta.get("object_name", "motion")),
         "fps": motion.fps, "frames": motion.num_frames, "grasp_frame": motion.grasp_frame,
+        "hand": motion.hand,
         "body": {
             "vertices": motion.num_vertices,
             "faces": _b64(motion.faces.astype(le + "u4").tobytes(), compress),
