@@ -1,4 +1,5 @@
-"""Atomic file writes: the whole new file or the old one, never a part of either."""
+"""Atomic file writes: the whole new file or the old one, never a part of either; and
+:class:`staging`, a folder of outputs moved into place only when all of them were written."""
 
 from __future__ import annotations
 

@@ -10,6 +10,8 @@ roll-out from the start pose (:func:`~goalgrasp.rollout.rollout`), the MNet refi
 the goal grasp (:func:`~goalgrasp.refine.mnet_refine.refine_motions`), then one
 :class:`~goalgrasp.motion.Motion` per sample: its first frame is the start pose and its
 ``grasp_frame`` the frame the grasp is reached (the last one).
+``hand="left"`` runs all of it on the scene mirrored across the start's sagittal plane and
+mirrors the motions back; ``hand="auto"`` picks the hand per scene (:mod:`goalgrasp.hands`).
 
 Defaults: the body of the backend's average adult shape stands 1 m from the object's centre
 on its -x side (:data:`START_DISTANCE`), in the relaxed standing pose, facing the object.
