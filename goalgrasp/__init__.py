@@ -3,12 +3,39 @@
 Conventions: right-handed world, +z up, ground z = 0, meters, seconds, radians, 30 fps.
 
     from goalgrasp import create_body, standing_pose
+
+The public names load on first use (PEP 562), so ``import goalgrasp`` itself imports neither
+torch nor the models; ``goalgrasp.generate`` imports what generation needs.
 """
 
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
 from goalgrasp._version import __version__
-from goalgrasp.body import create_body, standing_pose
-from goalgrasp.motion import Motion, load_motion, save_motion
-from goalgrasp.pipeline import generate, grasp
+
+if TYPE_CHECKING:
+    from goalgrasp.body import create_body, standing_pose
+    from goalgrasp.motion import Motion, load_motion, save_motion
+    from goalgrasp.pipeline import generate, grasp
+
+_PUBLIC = {"create_body": "goalgrasp.body", "standing_pose": "goalgrasp.body",
+           "Motion": "goalgrasp.motion", "load_motion": "goalgrasp.motion",
+           "save_motion": "goalgrasp.motion", "generate": "goalgrasp.pipeline",
+           "grasp": "goalgrasp.pipeline"}
 
 __all__ = ["__version__", "Motion", "create_body", "generate", "grasp", "load_motion",
            "save_motion", "standing_pose"]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _PUBLIC:
+        value = getattr(importlib.import_module(_PUBLIC[name]), name)
+        globals()[name] = value  # later lookups skip this function
+        return value
+    raise AttributeError(f"module 'goalgrasp' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_PUBLIC))

@@ -63,3 +63,20 @@ def test_dict_config_round_trip():
 def test_dict_config_rejects_unknown_fields_by_name():
     with pytest.raises(ValueError, match=r"unknown _Settings fields \['depth'\]; known: "):
         _Settings.from_dict({"width": 1, "depth": 2})
+
+
+def test_import_goalgrasp_is_light_and_its_public_names_load_on_use():
+    import subprocess
+    import sys
+
+    code = ("import sys, goalgrasp; assert 'torch' not in sys.modules, 'torch imported'; "
+            "from goalgrasp import generate, Motion, create_body; "
+            "assert generate.__module__ == 'goalgrasp.pipeline'; "
+            "assert 'generate' in dir(goalgrasp); print('ok')")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-500:]
+    import goalgrasp
+
+    with pytest.raises(AttributeError, match="no attribute 'nothing'"):
+        goalgrasp.nothing  # noqa: B018
