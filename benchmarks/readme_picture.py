@@ -18,8 +18,8 @@ import numpy as np
 import torch
 
 from goalgrasp.evaluate.motion_eval import motion_metrics
-from goalgrasp.export import Ground, MeshItem, frame_points, image_grid, render, save_png
-from goalgrasp.export.video import hand_camera
+from goalgrasp.export import frame_points, image_grid, save_png
+from goalgrasp.export.video import hand_camera, render_frames
 from goalgrasp.pipeline import generate
 
 # (object, bottom height m, object yaw deg, start distance m, start bearing deg)
@@ -27,26 +27,18 @@ SCENES = [("mug", 0.80, 0, 1.0, 180), ("bottle", 0.85, 0, 1.8, 200),
           ("box", 0.75, 20, 2.6, 170), ("bowl", 0.80, 0, 1.3, 160),
           ("cup", 0.70, 0, 2.2, 190), ("wineglass", 0.90, 30, 2.8, 180)]
 CELL = (220, 180)
-SKIN, OBJECT, SUPPORT = (0.78, 0.66, 0.56), (0.3, 0.5, 0.9), (0.62, 0.5, 0.4)
 
 
 def row_images(motion) -> list[np.ndarray]:
     """Five frames from the body's right side, then the hand at the grasp."""
-    scene = [MeshItem(motion.object_vertices, motion.object_faces, OBJECT, smooth=False)]
-    if len(motion.support_faces):
-        scene.append(MeshItem(motion.support_vertices, motion.support_faces.astype(np.int64),
-                              SUPPORT, smooth=False))
     v = motion.vertices
     travel = motion.translation[-1, :2] - motion.translation[0, :2]
     side = math.degrees(math.atan2(travel[1], travel[0])) - 90.0
     camera = frame_points(np.concatenate([v[0], v[-1], motion.object_vertices]), side, 10,
                           width=CELL[0], height=CELL[1], margin=0.1)
-    images = []
-    for t in np.linspace(0, motion.num_frames - 1, 5).round().astype(int):
-        body = MeshItem(v[t], motion.faces, SKIN, cull_back=True)
-        images.append(render([body, *scene], camera, ground=Ground()))
-    body = MeshItem(v[motion.grasp_frame], motion.faces, SKIN, cull_back=True)
-    images.append(render([body, *scene], hand_camera(motion, size=CELL), ground=Ground()))
+    shown = np.linspace(0, motion.num_frames - 1, 5).round().astype(int).tolist()
+    images = list(render_frames(motion, camera, frames=shown))
+    images += render_frames(motion, hand_camera(motion, size=CELL), frames=[motion.grasp_frame])
     return images
 
 

@@ -26,7 +26,7 @@ import os
 import shutil
 import subprocess
 import warnings
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -135,12 +135,13 @@ def _paste_inset(image: np.ndarray, inset: np.ndarray) -> np.ndarray:
 
 
 def render_frames(motion: Motion, camera: Camera, *, supersample: int = 1,
-                  ground: Ground | None = None,
-                  hand: Camera | None = None) -> Iterator[np.ndarray]:
+                  ground: Ground | None = None, hand: Camera | None = None,
+                  frames: Iterable[int] | None = None) -> Iterator[np.ndarray]:
     """Yield one (H, W, 3) uint8 image per frame of ``motion`` seen from ``camera``.
 
     ``hand``: a second camera (e.g. :func:`hand_camera`) whose picture, of its own size (at
     most :func:`inset_size` of ``camera``'s, so that it fits), is inset in the top-right corner.
+    ``frames``: the frame indices to render, in order (default: every frame).
     """
     ground = Ground() if ground is None else ground
     if hand is not None:
@@ -153,7 +154,7 @@ def render_frames(motion: Motion, camera: Camera, *, supersample: int = 1,
     if len(motion.support_faces):
         scene.append(MeshItem(motion.support_vertices, motion.support_faces.astype(np.int64),
                               SUPPORT, smooth=False))
-    for t in range(motion.num_frames):
+    for t in range(motion.num_frames) if frames is None else frames:
         body = MeshItem(motion.vertices[t], motion.faces, SKIN, cull_back=True)
         image = render([body, *scene], camera, ground=ground, supersample=supersample)
         if hand is not None:

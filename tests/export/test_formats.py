@@ -373,6 +373,9 @@ def test_hand_view_insets_a_close_up_and_keeps_the_size(motion):
     hand = hand_camera(short, (w, h))
     plain = list(render_frames(short, camera))
     both = list(render_frames(short, camera, hand=hand))
+    chosen = list(render_frames(short, camera, frames=[1, 0]))  # only these, in this order
+    assert len(chosen) == 2
+    assert np.array_equal(chosen[0], plain[1]) and np.array_equal(chosen[1], plain[0])
     for a, b in zip(plain, both, strict=True):
         assert a.shape == b.shape == (120, 160, 3)
         rows, cols = np.nonzero(np.abs(a.astype(int) - b).max(-1))
