@@ -33,7 +33,7 @@ import numpy as np
 from goalgrasp.synth.corpus_grasps import _atomic_json, _summary
 
 __all__ = ["run_motion_corpus", "grasp_files", "goal_order", "write_motion_report", "realism_table",
-           "contact_sheet_picks"]
+           "spread", "contact_sheet_picks"]
 
 
 def grasp_files(grasps: str | os.PathLike) -> list[Path]:
@@ -187,8 +187,9 @@ def run_motion_corpus(
 
 def write_motion_report(out: Path, n: int, elapsed: float = 0.0, new: int = 0,
                         workers: int = 1, gso_dir: str | None = None,
-                        pictures: bool = True) -> dict:
-    """Summarise the records under ``out``: gate pass rates, metrics, realism figures."""
+                        pictures: bool = True, measured: int = 200) -> dict:
+    """Summarise the records under ``out``: gate pass rates, metrics, realism figures (on
+    ``measured`` accepted sequences spread evenly over the run)."""
     out = Path(out)
     records = [json.loads(p.read_text()) for p in sorted((out / "records").glob("seq_*.json"))
                if int(p.stem.split("_")[1]) < n]
@@ -213,7 +214,7 @@ def write_motion_report(out: Path, n: int, elapsed: float = 0.0, new: int = 0,
         "this_run": {"new": new, "seconds": elapsed, "workers": workers,
                      "sequences_per_hour": 3600 * new / elapsed if new and elapsed else None},
     }
-    realism = _realism(out, records)
+    realism = _realism(out, records, measured)
     if realism:
         report["realism"] = realism
     _atomic_json(out / "report" / "report.json", report)
@@ -246,14 +247,25 @@ def contact_sheet_picks(records: list[dict], count: int = 12) -> list[dict]:
     return [ranked[i] for i in sorted(taken)]
 
 
+def spread(items: list, limit: int) -> list:
+    """Up to ``limit`` of ``items``, evenly spaced from the first to the last, in order."""
+    if len(items) <= limit:
+        return list(items)
+    if limit < 2:
+        return list(items[:limit])
+    return [items[i] for i in np.linspace(0, len(items) - 1, limit).round().astype(int)]
+
+
 def _realism(out: Path, records: list[dict], limit: int = 200) -> dict:
-    """Gait, reach and naturalness figures of (up to ``limit``) accepted sequences, and of the
-    CMU clips when they are found (ASF/AMC and BVH walks), measured with the same code
-    (goalgrasp.metrics; the naturalness part: goalgrasp.synth.corpus_naturalness)."""
+    """Gait, reach and naturalness figures of (up to ``limit``) accepted sequences, evenly spaced
+    over the run, and of the CMU clips when they are found (ASF/AMC and BVH walks), measured
+    with the same code (goalgrasp.metrics; the naturalness part:
+    goalgrasp.synth.corpus_naturalness)."""
     from goalgrasp.data.sequence import load_sequence
     from goalgrasp.metrics import sequence_gait
 
-    files = [out / r["file"] for r in records if r["passed"]][:limit]
+    passed = spread([r for r in records if r["passed"]], limit)
+    files = [out / r["file"] for r in passed]
     if not files:
         return {}
     from goalgrasp.body import create_body
@@ -275,7 +287,6 @@ def _realism(out: Path, records: list[dict], limit: int = 200) -> dict:
 
     # The BVH walks: $GOALGRASP_CMU_BVH_DIR, or cmu_bvh beside the ASF/AMC folder.
     bvh_dir = Path(os.environ.get("GOALGRASP_CMU_BVH_DIR", cmu_dir.parent / "cmu_bvh"))
-    passed = [r for r in records if r["passed"]][:limit]
     distances = [r.get("metrics", {}).get("distance") for r in passed]
     result["naturalness"] = corpus_naturalness(files, distances, body, bvh_dir, cmu_dir)
     return result

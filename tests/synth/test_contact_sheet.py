@@ -23,3 +23,13 @@ def test_few_records_are_all_shown():
     assert sorted(r["index"] for r in contact_sheet_picks(records)) == [0, 1, 2, 3, 4]
     no_distance = [{"index": 0, "metrics": {}}]
     assert contact_sheet_picks(no_distance) == no_distance
+
+
+def test_realism_sample_spreads_over_the_whole_run():
+    from goalgrasp.synth.corpus_motions import spread
+
+    items = list(range(1000))
+    picked = spread(items, 5)
+    assert picked == [0, 250, 500, 749, 999]
+    assert spread(items[:3], 5) == [0, 1, 2]
+    assert len(set(spread(items, 200))) == 200
