@@ -461,7 +461,8 @@ class MNetWindowDataset(ShardedSplit):
                               t.reshape(-1, 3).to(dev, dtype)).vertices.float().cpu()
             posed = posed.reshape(batch, times, -1, 3)
             keep = moved[:, slot].reshape(batch, times)[..., None, None]
-            view = verts[:, slot].reshape(batch, times, verts.shape[2], 3)
+            # A copy: written back in place, a view of ``verts`` may overlap its target.
+            view = verts[:, slot].reshape(batch, times, verts.shape[2], 3).clone()
             view[:, :, cols] = torch.where(keep, posed, view[:, :, cols])
             verts[:, slot] = view.reshape(verts[:, slot].shape)
         return rot, trans, verts
