@@ -4,6 +4,7 @@
     goalgrasp info                        versions, backends, caches, weights found
     goalgrasp pose --object mug --out DIR the default body standing before a placed object
     goalgrasp generate --object mug --out DIR   a motion (npz, glb, html, bvh, mp4, ...)
+    goalgrasp retarget MOTION.npz --smplx-model PATH --out DIR   an Anny motion on SMPL-X
     goalgrasp evaluate --objects builtin --out DIR   the results table (resumable)
     goalgrasp study make|aggregate ...    a perceptual study site and its results table
 
@@ -169,6 +170,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--body", choices=["anny", "smplx"], default="anny", help="body backend")
     p.add_argument("--smplx-model", type=Path, default=None,
                    help="SMPL-X model file or folder (with --body smplx)")
+    from goalgrasp.cli_retarget import add_retarget_parser, add_smplx_options
+
+    add_smplx_options(p)  # --smplx-gender, --betas
     p.add_argument("--formats", default="npz,glb,html",
                    help="comma-separated: npz, glb, bvh, mp4, gif, html, amass (SMPL-X only)")
     p.add_argument("--gnet", type=Path, default=None, help="a GNet checkpoint (default: shipped)")
@@ -198,6 +202,7 @@ def build_parser() -> argparse.ArgumentParser:
     from goalgrasp.study.cli import add_study_parser
 
     add_study_parser(sub)  # `study make`, `study aggregate`
+    add_retarget_parser(sub)  # `retarget MOTION.npz` onto SMPL-X
 
     from goalgrasp.evaluate.run import add_evaluate_parser
 
@@ -309,6 +314,10 @@ def _cmd_generate(args: argparse.Namespace) -> None:
         raise ValueError("--formats amass needs --body smplx (AMASS files are SMPL-X motions)")
     if args.samples < 1:
         raise ValueError(f"--samples must be at least 1, got {args.samples}")
+    if args.body == "smplx" and args.gnet is None and args.mnet is None:
+        from goalgrasp.cli_retarget import run_generate_smplx
+
+        return run_generate_smplx(args, formats)  # on the shipped Anny networks (issue 18)
     obj = _load_cli_object(args.object, args.object_units)
     obj_position = np.asarray(args.object_position or (0.6, 0.0, 0.8), dtype=np.float64)
     start = args.start_position or _default_start(obj_position)
@@ -417,6 +426,12 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return command.run(args)
 
 
+def _cmd_retarget(args: argparse.Namespace) -> None:
+    from goalgrasp.cli_retarget import run_retarget
+
+    run_retarget(args)
+
+
 def _cmd_data(args: argparse.Namespace) -> None:
     from goalgrasp.data.grab import convert_grab
 
@@ -468,7 +483,7 @@ def _cmd_corpus(args: argparse.Namespace) -> None:
 COMMANDS = {"setup": _cmd_setup, "info": _cmd_info, "pose": _cmd_pose, "corpus": _cmd_corpus,
             "data": _cmd_data, "render": _cmd_render, "view": _cmd_view, "train": _cmd_train,
             "grasp": _cmd_grasp, "generate": _cmd_generate, "study": _cmd_study,
-            "evaluate": _cmd_evaluate}
+            "evaluate": _cmd_evaluate, "retarget": _cmd_retarget}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -199,7 +199,9 @@ def generate(
         start_pose: ``(rotations (J, 3, 3), translation (3,))`` instead of the two above.
         samples: motions to generate (different goal grasps, same start).
         seed: seed of the GNet draws (same seed, same motions).
-        body: backend name or model (must match the networks').
+        body: backend name or model (must match the networks'); ``"smplx"`` or an SMPL-X
+            model with no networks given generates on Anny and retargets
+            (:mod:`goalgrasp.retarget.generate`; ``shape`` then holds the betas).
         gnet: a :class:`GoalGraspModel`, a checkpoint path, or None (shipped weights).
         mnet: a :class:`~goalgrasp.rollout.MotionModel`, a checkpoint path, or None
             (``goalgrasp/weights/mnet_anny.pt``).
@@ -230,6 +232,15 @@ def generate(
     mode = check_hand(hand)
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
         raise ValueError(f"samples must be a positive int, got {samples!r}.")
+    from goalgrasp.retarget.generate import generate_smplx, uses_retargeting
+
+    if uses_retargeting(body, gnet, mnet):  # SMPL-X on the shipped Anny networks (issue 18)
+        return generate_smplx(object, object_position, object_yaw, shape, body=body,
+                              start_position=start_position, start_heading=start_heading,
+                              start_pose=start_pose, samples=samples, seed=seed, refine=refine,
+                              progress=progress, plant=plant, rollout_config=rollout_config,
+                              refine_config=refine_config, gnet_refine_config=gnet_refine_config,
+                              plant_config=plant_config, support=support, hand=hand)
     options = dict(samples=samples, seed=seed, refine=refine, progress=progress, plant=plant,
                    rollout_config=rollout_config, refine_config=refine_config,
                    gnet_refine_config=gnet_refine_config, plant_config=plant_config)

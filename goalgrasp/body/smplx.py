@@ -125,7 +125,8 @@ class SMPLXBody(BodyModel):
         arrays = load_smplx_file(self.model_path)
         if not 0 <= num_betas <= arrays.num_shape:
             raise ValueError(f"num_betas must be in [0, {arrays.num_shape}] for "
-                             f"{self.model_path.name}, got {num_betas}.")
+                             f"{self.model_path.name}, got {num_betas}; pass at most "
+                             f"{arrays.num_shape} betas.")
         num_v = arrays.v_template.shape[0]
         template = arrays.v_template
         if v_template is not None:

@@ -190,12 +190,14 @@ def _read_npz(path: Path) -> dict[str, np.ndarray]:
     try:
         data = np.load(path, allow_pickle=False)
     except (OSError, ValueError, zipfile.BadZipFile) as err:
-        raise ValueError(f"{path} is not a readable .npz file: {err}") from None
+        raise ValueError(f"{path} is not a readable .npz file ({err}); download the SMPL-X "
+                         "model (.npz) again from https://smpl-x.is.tue.mpg.de.") from None
     with data:
         missing = [k for k in _REQUIRED if k not in data.files]
         if missing:
             raise ValueError(f"{path} is not a SMPL-X model file: it lacks the keys {missing} "
-                             f"(has {sorted(data.files)}).")
+                             f"(has {sorted(data.files)}); pass an SMPLX_*.npz model file from "
+                             "https://smpl-x.is.tue.mpg.de.")
         out = {}
         for key in _REQUIRED:
             try:
@@ -214,6 +216,11 @@ def load_smplx_file(path: str | os.PathLike) -> SMPLXArrays:
     """
     path = Path(path)
     raw = _read_npz(path)
+    rows = raw["J_regressor"].shape[0] if raw["J_regressor"].ndim == 2 else -1
+    kind = {24: "an SMPL model", 52: "an SMPL+H model"}.get(rows)
+    if kind is not None:
+        raise ValueError(f"{path} has {rows} joints ({kind}), SMPL-X has {_NUM_JOINTS}; pass an "
+                         "SMPL-X model file (SMPLX_*.npz from https://smpl-x.is.tue.mpg.de).")
     num_v = raw["v_template"].shape[0] if raw["v_template"].ndim == 2 else -1
     num_s = raw["shapedirs"].shape[-1] if raw["shapedirs"].ndim == 3 else -1
     expected = {
@@ -234,7 +241,8 @@ def load_smplx_file(path: str | os.PathLike) -> SMPLXArrays:
     if num_v <= 0:
         wrong.insert(0, f"v_template {raw['v_template'].shape} (expected (V, 3))")
     if wrong:
-        raise ValueError(f"{path}: wrong SMPL-X array shapes: {'; '.join(wrong)}.")
+        raise ValueError(f"{path}: wrong SMPL-X array shapes: {'; '.join(wrong)}; pass an "
+                         "SMPL-X model file (SMPLX_*.npz from https://smpl-x.is.tue.mpg.de).")
     if num_s not in _SHAPE_LAYOUTS:
         raise ValueError(f"{path}: shapedirs has {num_s} components; expected one of "
                          f"{sorted(_SHAPE_LAYOUTS)} (shape then expression blend shapes).")

@@ -8,14 +8,23 @@ small pull towards its rest rotations (so the twist about each bone stays SMPL-X
 then placed with its pelvis above Anny's and its soles at Anny's sole height (the feet, not
 the pelvis, stand where Anny's stand).
 
-Offsets (all in the carrying Anny bone's rest axes, meters), with ``G`` the skinning rotation
-of a joint (the rotation it applies to its rest vertices) in a frame ``t``:
+Offsets (all in the carrying Anny bone's axes at the alignment pose, meters), with ``a`` the
+Anny joints and ``G`` their skinning rotations (the rotation each applies to its rest
+vertices) in a frame ``t``, built from the root down the SMPL-X tree (``p`` the parent):
 
-    joint target   y_j(t) = a_base(j)(t) + G_carrier(j)(t) o_j
-    surface target z_i(t) = u_a(i)(t)   + G_bone(a(i))(t) d_i
-    start rotation Gsx_j(t) = G_segment(j)(t) S_j      (S_j: alignment-pose rotation)
+    joint target    y_0(t) = a_base(0)(t) + G_carrier(0)(t) o_0
+                    y_j(t) = y_p(t) + a_base(j)(t) - a_base(p)(t) + G_carrier(j)(t) o_j
+    surface target  z_i(t) = y_k(i)(t) + G_bone(i)(t) e_i
+    start rotation  Gsx_j(t) = G_segment(j)(t) S_j      (S_j: alignment-pose rotation)
 
-so that at the alignment pose every target is exactly where the aligned SMPL-X body has it.
+``o_j`` is how much longer SMPL-X's bone p -> j is than Anny's (the difference of the two
+bodies' offsets at the alignment pose), carried by the Anny bone ending at ``base(j)``, so
+each target bone is Anny's bone of that frame plus a rigidly turning correction: the targets
+are Anny's motion on SMPL-X's proportions, and at the alignment pose they are exactly the
+aligned SMPL-X joints. ``e_i`` is a surface point's offset from its SMPL-X joint ``k(i)``
+(its largest skinning weight), turned by the Anny bone of its corresponding Anny vertex: the
+surface gives each bone's twist. The reach (:mod:`goalgrasp.retarget.reach`) builds the same
+chain with the wrist at Anny's wrist, so that SMPL-X's hand grasps where Anny's did.
 """
 
 from __future__ import annotations
@@ -28,7 +37,7 @@ import torch
 from goalgrasp.body.base import BodyModel, BodyOutput
 from goalgrasp.retarget.joint_map import JointMap
 
-__all__ = ["Calibration", "align_smplx", "calibrate", "anny_frames"]
+__all__ = ["Calibration", "align_smplx", "calibrate", "anny_frames", "chain_targets"]
 
 
 @dataclass
@@ -39,8 +48,9 @@ class Calibration:
         rotations: (55, 3, 3) SMPL-X local rotations of the alignment pose.
         translation: (3,) its pelvis, meters.
         joint_offsets: (55, 3) ``o_j``; start_rotations: (55, 3, 3) ``S_j``.
-        surface_offsets: (K, 3) ``d_i`` of the correspondence's points.
-        anny_vertex_bones: (K,) the Anny bone carrying each point (its largest weight).
+        surface_offsets: (K, 3) ``e_i`` of the correspondence's points.
+        anny_vertex_bones: (K,) the Anny bone turning each point (its Anny vertex's largest
+            weight); surface_joints: (K,) ``k(i)``, the SMPL-X joint it hangs from.
     """
 
     rotations: torch.Tensor
@@ -49,6 +59,7 @@ class Calibration:
     start_rotations: torch.Tensor
     surface_offsets: torch.Tensor
     anny_vertex_bones: torch.Tensor
+    surface_joints: torch.Tensor
 
 
 def _dominant_bones(body: BodyModel, vertex_ids: torch.Tensor) -> torch.Tensor:
@@ -116,12 +127,42 @@ def calibrate(smplx: BodyModel, betas: torch.Tensor, anny: BodyModel, anny_shape
     with torch.no_grad():
         s = smplx.pose(smplx.rest(betas.to(dtype), smplx_ids), rot[None], trans[None])
         ga = a.global_rotations[0].to(dtype)
-        ja, va = a.joints[0].to(dtype), a.vertices[0, :len(anny_ids)].to(dtype)
+        ja = a.joints[0].to(dtype)
         base, carrier = torch.as_tensor(jmap.base), torch.as_tensor(jmap.carrier)
         segment = torch.as_tensor(jmap.segment)
-        o = (ga[carrier].transpose(-1, -2) @ (s.joints[0] - ja[base])[..., None])[..., 0]
+        offset = s.joints[0] - ja[base]                      # world, alignment pose
+        parents = torch.tensor(smplx.parents)
+        rel = offset.clone()
+        rel[1:] = offset[1:] - offset[parents[1:]]
+        o = (ga[carrier].transpose(-1, -2) @ rel[..., None])[..., 0]
         start = ga[segment].transpose(-1, -2) @ s.global_rotations[0]
         bones = _dominant_bones(anny, anny_ids)
-        d = (ga[bones].transpose(-1, -2) @ (s.vertices[0] - va)[..., None])[..., 0]
+        owners = _dominant_bones(smplx, smplx_ids)
+        e = (ga[bones].transpose(-1, -2) @ (s.vertices[0] - s.joints[0, owners])[..., None])
     return Calibration(rotations=rot, translation=trans, joint_offsets=o, start_rotations=start,
-                       surface_offsets=d, anny_vertex_bones=bones)
+                       surface_offsets=e[..., 0], anny_vertex_bones=bones, surface_joints=owners)
+
+
+def chain_targets(anny_joints: torch.Tensor, rotations: torch.Tensor, cal: Calibration,
+                  jmap: JointMap, parents: list[int],
+                  anchors: dict[int, torch.Tensor] | None = None) -> torch.Tensor:
+    """(T, 55, 3) joint targets ``y`` (module docstring), meters.
+
+    Args:
+        anny_joints: (T, 55, 3) Anny's joints ``a_base(j)`` for each SMPL-X joint.
+        rotations: (T, J, 3, 3) Anny's skinning rotations.
+        cal: the calibration; jmap: the joint map; parents: SMPL-X's.
+        anchors: SMPL-X joint -> (T, 3) positions replacing its target (its subtree follows).
+    """
+    carrier = torch.as_tensor(jmap.carrier)
+    turned = (rotations[:, carrier] @ cal.joint_offsets[..., None])[..., 0]    # (T, 55, 3)
+    out = torch.empty_like(anny_joints)
+    out[:, 0] = anny_joints[:, 0] + turned[:, 0]
+    for j in range(1, len(parents)):
+        p = parents[j]
+        out[:, j] = out[:, p] + anny_joints[:, j] - anny_joints[:, p] + turned[:, j]
+        if anchors and j in anchors:
+            out[:, j] = anchors[j]
+    if anchors and 0 in anchors:
+        raise ValueError("the root cannot be anchored; anchor joints below it.")
+    return out

@@ -10,11 +10,12 @@ start has them (neutral). Adam minimises, per frame,
 
 (joints ``x`` against targets ``y`` with per-joint weights ``a``, surface points ``v`` of
 the correspondence against ``z``; meters and radians), skinning only the corresponding
-vertices.
+vertices, with a cosine-annealed step size.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import roma
@@ -29,10 +30,10 @@ __all__ = ["FitConfig", "FitResult", "fit_frames"]
 class FitConfig:
     """Settings of :func:`fit_frames`."""
 
-    iterations: int = 40
-    lr: float = 0.02              #: Adam step on the rotation changes, radians
+    iterations: int = 30
+    lr: float = 0.005             #: Adam step on the rotation changes, radians
     lr_translation: float = 0.005  #: Adam step on the translation, meters
-    surface: float = 1.0          #: weight of the mean squared surface error (joints: a_j)
+    surface: float = 0.3          #: weight of the mean squared surface error (joints: a_j)
     prior: float = 2e-4           #: per rad^2 of change from the start rotations
     smooth: float = 2e-3          #: per (rad / frame)^2 of the change's velocity
 
@@ -71,7 +72,7 @@ def fit_frames(
         body: the target backend (SMPL-X).
         shape: (1, S) its shape.
         rotations: (T, J, 3, 3) start rotations; translation: (T, 3) start pelvis positions.
-        joint_targets: (T, J, 3) meters; joint_weights: (J,) (0: not fitted).
+        joint_targets: (T, J, 3) meters; joint_weights: (J,) or (T, J) (0: not fitted).
         surface_ids: (K,) body vertices with targets ``surface_targets`` (T, K, 3), meters.
         free: (J,) bool, the joints whose rotation changes.
         config: settings.
@@ -80,7 +81,7 @@ def fit_frames(
     dtype = body.dtype
     frames = rotations.shape[0]
     rest = body.rest(shape.to(dtype), surface_ids)
-    weights = joint_weights.to(dtype)[None, :, None]
+    weights = joint_weights.to(dtype).expand(frames, -1)[..., None]
     mask = free.to(dtype)[None, :, None]
     delta = torch.zeros(frames, body.num_joints, 3, dtype=dtype, requires_grad=True)
     shift = torch.zeros(frames, 3, dtype=dtype, requires_grad=True)
@@ -93,16 +94,24 @@ def fit_frames(
         out = body.pose(rest, rot, translation + shift)
         return w, rot, out
 
+    # Cosine-annealed steps: Adam moves every parameter by about its step size whatever the
+    # gradient's size, so the steps must shrink for the fit to settle (a start already on the
+    # targets stays on them).
+    sched = torch.optim.lr_scheduler.LambdaLR(
+        opt, lambda i: 0.5 * (1.0 + math.cos(math.pi * i / max(cfg.iterations, 1))))
     for _ in range(cfg.iterations):
         w, _, out = evaluate()
         loss = (weights * (out.joints - joint_targets).square()).sum()
-        loss = loss + cfg.surface * (out.vertices - surface_targets).square().sum(-1).mean(-1).sum()
+        if surface_ids.numel():
+            err = (out.vertices - surface_targets).square().sum(-1)
+            loss = loss + cfg.surface * err.mean(-1).sum()
         loss = loss + cfg.prior * w.square().sum()
         if frames > 1:
             loss = loss + cfg.smooth * (w[1:] - w[:-1]).square().sum()
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
+        sched.step()
     with torch.no_grad():
         _, rot, out = evaluate()
         return FitResult(rotations=rot, translation=translation + shift,

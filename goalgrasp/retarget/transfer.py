@@ -6,7 +6,8 @@ calibration of this SMPL-X body against the motion's Anny body
 (:mod:`~goalgrasp.retarget.calibrate`), the start pose carried over from Anny's bone
 rotations, the per-frame fit to the carried joint and surface targets
 (:mod:`~goalgrasp.retarget.fit`), temporal smoothing (:mod:`~goalgrasp.retarget.smoothing`),
-then on the SMPL-X body itself the grasping hand settled on the object
+the grasping arm's reach to Anny's hand (:mod:`~goalgrasp.retarget.reach`), then on the
+SMPL-X body itself the grasping hand settled on the object
 (:mod:`~goalgrasp.retarget.hand`) and the feet planted
 (:func:`goalgrasp.refine.foot_contact.plant_feet`, with the motion's support).
 
@@ -33,11 +34,12 @@ from goalgrasp.objects import ObjectMesh, PlacedObject
 from goalgrasp.objects.support import mesh_support
 from goalgrasp.refine.foot_contact import FootPlantConfig, plant_feet
 from goalgrasp.refine.hand_contact import FingerSettleConfig
-from goalgrasp.retarget.calibrate import anny_frames, calibrate
+from goalgrasp.retarget.calibrate import anny_frames, calibrate, chain_targets
 from goalgrasp.retarget.correspondence import load_or_compute_correspondence
 from goalgrasp.retarget.fit import FitConfig, fit_frames
 from goalgrasp.retarget.hand import FADE, settle_hand
 from goalgrasp.retarget.joint_map import build_joint_map
+from goalgrasp.retarget.reach import reach
 from goalgrasp.retarget.smoothing import smooth_rotations, smooth_translation
 from goalgrasp.retarget.start import start_pose
 
@@ -50,6 +52,7 @@ class RetargetConfig:
 
     fit: FitConfig = field(default_factory=FitConfig)
     smooth_sigma: float = 1.0    #: Gaussian filter width, frames (0: none)
+    reach: bool = True           #: bring the grasping hand to Anny's (reach.py)
     settle: bool = True          #: settle the grasping hand on the object
     settle_config: FingerSettleConfig | None = None
     fade: int = FADE             #: frames over which the settled hand blends in
@@ -169,11 +172,14 @@ def retarget_motion(motion: Motion, smplx: BodyModel, betas: torch.Tensor | None
         a = anny_frames(anny, a_shape, torch.as_tensor(motion.rotations),
                         torch.as_tensor(motion.translation), a_ids)
         g = a.global_rotations.to(dtype)
-        base, carrier = torch.as_tensor(jmap.base), torch.as_tensor(jmap.carrier)
+        base = torch.as_tensor(jmap.base)
         anny_j = a.joints[:, base].to(dtype)
-        targets = anny_j + (g[:, carrier] @ cal.joint_offsets[..., None])[..., 0]
-        surface = a.vertices.to(dtype) + (g[:, cal.anny_vertex_bones]
-                                          @ cal.surface_offsets[..., None])[..., 0]
+        targets = chain_targets(anny_j, g, cal, jmap, smplx.parents)
+        wrist = smplx.roles.index("wrist", motion.hand)
+        hand_targets = chain_targets(anny_j, g, cal, jmap, smplx.parents,
+                                     {wrist: anny_j[:, wrist]})
+        surface = targets[:, cal.surface_joints] + (g[:, cal.anny_vertex_bones]
+                                                    @ cal.surface_offsets[..., None])[..., 0]
         carried = g[:, torch.as_tensor(jmap.segment)] @ cal.start_rotations
         start = start_pose(carried, smplx.rest_joints(betas)[0], targets, smplx.parents, jmap)
         trans0 = targets[:, 0].clone()
@@ -189,6 +195,10 @@ def retarget_motion(motion: Motion, smplx: BodyModel, betas: torch.Tensor | None
     with torch.no_grad():
         joints_fit = smplx(rot, trans, betas).joints
     report: dict[str, Any] = _errors(joints_fit, targets, anny_j, jmap, "fit")
+    if cfg.reach:
+        rot = reach(smplx, betas, rot, trans, hand_targets, motion.grasp_frame, motion.hand,
+                    cfg.fade, cfg.hand_weight)
+    lap("reach_s")
     if cfg.settle:
         rot = settle_hand(smplx, rot, trans, betas, motion.object_vertices, motion.object_faces,
                           motion.grasp_frame, motion.hand, cfg.fade, cfg.settle_config)
