@@ -76,7 +76,7 @@ def anny_frames(anny: BodyModel, shape: torch.Tensor, rotations: torch.Tensor,
 
 
 def align_smplx(smplx: BodyModel, betas: torch.Tensor, anny_pose: BodyOutput,
-                anny_soles_z: float, jmap: JointMap, iterations: int = 80
+                anny_soles_z: float, jmap: JointMap, iterations: int = 40
                 ) -> tuple[torch.Tensor, torch.Tensor]:
     """SMPL-X's alignment pose (module docstring): local rotations (55, 3, 3) and pelvis (3,).
 
@@ -91,10 +91,10 @@ def align_smplx(smplx: BodyModel, betas: torch.Tensor, anny_pose: BodyOutput,
     base = torch.as_tensor(jmap.base)
     want = anny_pose.joints[0, base[pairs]] - anny_pose.joints[0, base[parents[pairs]]]
     want = want / want.norm(dim=-1, keepdim=True).clamp_min(1e-9)
-    rest = smplx.rest(betas.to(dtype))
+    rest = smplx.rest(betas.to(dtype), torch.zeros(1, dtype=torch.long))  # joints only
     free = (~torch.as_tensor(jmap.neutral)).to(dtype)[:, None]
     w = torch.zeros(smplx.num_joints, 3, dtype=dtype, requires_grad=True)
-    opt = torch.optim.Adam([w], lr=0.08)
+    opt = torch.optim.Adam([w], lr=0.1)
     zero = torch.zeros(1, 3, dtype=dtype)
     for _ in range(iterations):
         rot = roma.rotvec_to_rotmat(w * free)[None]

@@ -24,7 +24,7 @@ from goalgrasp.refine.hand_contact import FingerSettleConfig, settle_fingers
 __all__ = ["TOUCH", "FADE", "settle_hand"]
 
 #: A finger this close to the object (m) at the grasp frame is settled onto it.
-TOUCH = 0.07
+TOUCH = 0.03
 #: Frames before the grasp over which the settled hand blends in.
 FADE = 10
 
@@ -43,7 +43,7 @@ def settle_hand(body: BodyModel, rotations: torch.Tensor, translation: torch.Ten
     Returns:
         (T, J, 3, 3) rotations, only the hand joints changed.
     """
-    cfg = config or FingerSettleConfig(touch=TOUCH, near=TOUCH + 0.01, lr=0.03, iterations=50)
+    cfg = config or FingerSettleConfig(touch=TOUCH, near=TOUCH + 0.01, lr=0.04, iterations=25)
     g = int(grasp_frame)
     rot_g, trans_g = rotations[g:g + 1], translation[g:g + 1]
     verts = np.asarray(object_vertices, np.float64)

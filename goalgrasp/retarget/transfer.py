@@ -31,7 +31,7 @@ from goalgrasp.body.base import BodyModel
 from goalgrasp.body.mirror import hand_regions
 from goalgrasp.motion import Motion
 from goalgrasp.objects import ObjectMesh, PlacedObject
-from goalgrasp.objects.support import mesh_support
+from goalgrasp.objects.support import box_support, mesh_support
 from goalgrasp.refine.foot_contact import FootPlantConfig, plant_feet
 from goalgrasp.refine.hand_contact import FingerSettleConfig
 from goalgrasp.retarget.calibrate import anny_frames, calibrate, chain_targets
@@ -102,6 +102,21 @@ def _errors(joints: torch.Tensor, targets: torch.Tensor, anny: torch.Tensor, jma
         out[f"{prefix}_{name}_anny_cm"] = 100 * float(
             (joints[:, true] - anny[:, true]).norm(dim=-1).mean())
     return out
+
+
+def _motion_support(motion: Motion):
+    """The motion's support; a table or box (8 corners as ``box_support`` writes them) is
+    rebuilt as a box, whose signed distance is exact and cheap."""
+    v = motion.support_vertices.astype(np.float64)
+    support = mesh_support(motion.support_vertices, motion.support_faces)
+    if len(v) == 8:
+        edge = v[1] - v[0]
+        size = [np.linalg.norm(v[1] - v[0]), np.linalg.norm(v[3] - v[0]),
+                np.linalg.norm(v[4] - v[0])]
+        box = box_support(v.mean(0), size, float(np.arctan2(edge[1], edge[0])), kind="table")
+        if np.abs(box.vertices - v).max() < 1e-3:
+            return box
+    return support
 
 
 def _support_term(body: BodyModel, rot: torch.Tensor, trans: torch.Tensor, betas: torch.Tensor,
@@ -203,10 +218,10 @@ def retarget_motion(motion: Motion, smplx: BodyModel, betas: torch.Tensor | None
         rot = settle_hand(smplx, rot, trans, betas, motion.object_vertices, motion.object_faces,
                           motion.grasp_frame, motion.hand, cfg.fade, cfg.settle_config)
     lap("hand_settling_s")
-    support = mesh_support(motion.support_vertices, motion.support_faces)
+    support = _motion_support(motion)
     if cfg.plant:
         rot, trans = plant_feet(smplx, rot, trans, betas, motion.fps,
-                                cfg.plant_config or FootPlantConfig(iterations=60),
+                                cfg.plant_config or FootPlantConfig(iterations=40, lr=0.03),
                                 support=_support_term(smplx, rot, trans, betas, support))
     lap("foot_planting_s")
     extras = dict(motion.meta)
