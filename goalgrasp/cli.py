@@ -4,6 +4,7 @@
     goalgrasp info                        versions, backends, caches, weights found
     goalgrasp pose --object mug --out DIR the default body standing before a placed object
     goalgrasp generate --object mug --out DIR   a motion (npz, glb, html, bvh, mp4, ...)
+    goalgrasp generate --batch SCENES.jsonl --out DIR [--ray auto]   one folder per scene
     goalgrasp evaluate --objects builtin --out DIR   the results table (resumable)
     goalgrasp study make|aggregate ...    a perceptual study site and its results table
 
@@ -71,6 +72,13 @@ def _add_support(parser: argparse.ArgumentParser) -> None:
                         "box:W,D,H (meters) or a mesh file (docs/support.md)")
 
 
+def _add_parallel(parser: argparse.ArgumentParser, workers: int = 1) -> None:
+    parser.add_argument("--workers", type=int, default=workers,
+                        help=f"local processes (default: {workers})")
+    parser.add_argument("--ray", default=None, metavar="auto|local|ADDRESS",
+                        help="run the tasks on a Ray cluster instead (docs/cluster.md)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="goalgrasp",
@@ -92,8 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--n", type=int, required=True, help="number of scenes to make")
     g.add_argument("--out", type=Path, required=True, help="output folder (resumes if present)")
     g.add_argument("--seed", type=int, default=0)
-    g.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 1)),
-                   help="parallel processes (default: one per CPU core)")
+    _add_parallel(g, max(1, os.cpu_count() or 1))
     g.add_argument("--per-scene", type=int, default=6,
                    help="grasps kept per scene (different hand grasps, most natural first)")
     g.add_argument("--scenes-per-batch", type=int, default=8,
@@ -105,8 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--n", type=int, required=True, help="number of sequences to make")
     m.add_argument("--out", type=Path, required=True, help="output folder (resumes if present)")
     m.add_argument("--seed", type=int, default=0)
-    m.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 1)),
-                   help="parallel processes (default: one per CPU core)")
+    _add_parallel(m, max(1, os.cpu_count() or 1))
     m.add_argument("--gso-dir", default=None, help="GSO folder for gso: objects")
     _add_common(m)
     k = corpus.add_parser("make", help="grasps, then sequences: the whole corpus in one go")
@@ -115,8 +121,7 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--n", type=int, required=True, help="number of sequences to make")
     k.add_argument("--out", type=Path, required=True, help="output folder (resumes if present)")
     k.add_argument("--seed", type=int, default=0)
-    k.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 1)),
-                   help="parallel processes (default: one per CPU core)")
+    _add_parallel(k, max(1, os.cpu_count() or 1))
     _add_common(k)
     for corpus_cmd in (m, k):
         corpus_cmd.add_argument("--validation-share", type=float, default=0.1,
@@ -174,6 +179,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gnet", type=Path, default=None, help="a GNet checkpoint (default: shipped)")
     p.add_argument("--mnet", type=Path, default=None, help="an MNet checkpoint (default: shipped)")
     p.add_argument("--out", required=True, type=Path, help="output folder")
+    p.add_argument("--batch", type=Path, default=None, metavar="SCENES.jsonl",
+                   help="one scene a line (JSON, keys = these flags with underscores; missing "
+                   "keys take the flags): one folder per scene, index.jsonl, resumable")
+    p.add_argument("--retry-failed", action="store_true", help="--batch: rerun failed scenes")
+    _add_parallel(p)
     _add_support(p)
     _add_hand(p)
     _add_common(p)
@@ -289,24 +299,16 @@ def _cmd_pose(args: argparse.Namespace) -> None:
     sys.stdout.write(f"wrote {args.out}/scene.glb, body.ply, object.ply, pose.npz\n")
 
 
-FORMATS = ("npz", "glb", "bvh", "mp4", "gif", "html", "amass")
-
-
 def _cmd_generate(args: argparse.Namespace) -> None:
     import numpy as np
 
+    from goalgrasp.batch import check_formats, write_motions
     from goalgrasp.body import create_body
-    from goalgrasp.export import write_amass_npz, write_bvh, write_glb, write_video, write_viewer
-    from goalgrasp.motion import save_motion
     from goalgrasp.pipeline import generate
 
-    formats = [f.strip().lower() for f in args.formats.split(",") if f.strip()]
-    unknown = [f for f in formats if f not in FORMATS]
-    if unknown or not formats:
-        raise ValueError(f"--formats: unknown {', '.join(unknown) or '(empty)'}; choose from "
-                         f"{', '.join(FORMATS)}")
-    if "amass" in formats and args.body != "smplx":
-        raise ValueError("--formats amass needs --body smplx (AMASS files are SMPL-X motions)")
+    if args.batch is not None:
+        return _cmd_generate_batch(args)
+    formats = check_formats(args.formats, args.body)
     if args.samples < 1:
         raise ValueError(f"--samples must be at least 1, got {args.samples}")
     obj = _load_cli_object(args.object, args.object_units)
@@ -319,26 +321,27 @@ def _cmd_generate(args: argparse.Namespace) -> None:
                        start_heading=heading, samples=args.samples, seed=args.seed, body=body,
                        gnet=args.gnet, mnet=args.mnet, progress=not args.quiet,
                        support=args.support, hand=args.hand)
-    writers = {
-        "npz": lambda path, m: save_motion(path, m),
-        "glb": lambda path, m: write_glb(path, m, body),
-        "bvh": lambda path, m: write_bvh(path, m, body),
-        "mp4": lambda path, m: write_video(path, m, progress=not args.quiet),
-        "gif": lambda path, m: write_video(path, m, size=(320, 240), progress=not args.quiet),
-        "html": lambda path, m: write_viewer(path, m),
-        "amass": lambda path, m: write_amass_npz(path, m, body),
-    }
-    suffix = {"npz": ".npz", "glb": ".glb", "bvh": ".bvh", "mp4": ".mp4", "gif": ".gif",
-              "html": ".html",
-              "amass": "_amass.npz"}
     with _staging(args.out) as stage:
-        for i, motion in enumerate(motions):
-            stem = "motion" if len(motions) == 1 else f"motion_{i:03d}"
-            for fmt in formats:
-                writers[fmt](stage / f"{stem}{suffix[fmt]}", motion)
+        write_motions(stage, motions, formats, body, progress=not args.quiet)
     frames = ", ".join(str(m.num_frames) for m in motions)
     sys.stdout.write(f"wrote {len(motions)} motion(s) ({frames} frames at 30 fps) to "
                      f"{args.out}: {', '.join(formats)}\n")
+
+
+def _cmd_generate_batch(args: argparse.Namespace) -> int:
+    from goalgrasp.batch import SCENE_KEYS, generate_batch
+
+    report = generate_batch(args.batch, args.out, defaults={k: getattr(args, k)
+                                                            for k in SCENE_KEYS},
+                            body=args.body, smplx_model=args.smplx_model, gnet=args.gnet,
+                            mnet=args.mnet, workers=args.workers, ray=args.ray,
+                            retry_failed=args.retry_failed, progress=not args.quiet)
+    failed = report["failed"]
+    sys.stdout.write(f"{report['ok']} of {report['scenes']} scenes written to {args.out} "
+                     f"({report['new']} this run"
+                     + (f"; failed: line {', '.join(map(str, failed))}" if failed else "")
+                     + f"); index in {report['index']}\n")
+    return 1 if failed else 0
 
 
 def _cmd_grasp(args: argparse.Namespace) -> None:
@@ -439,11 +442,11 @@ def _cmd_corpus(args: argparse.Namespace) -> None:
             scenes = max(8, -(-args.n // 4))
             grasps = args.out / "grasps"
             run_grasp_corpus(args.objects, scenes, grasps, seed=args.seed,
-                             workers=args.workers, progress=not args.quiet)
+                             workers=args.workers, progress=not args.quiet, ray=args.ray)
             gso = str(args.objects) if (Path(args.objects) / "index.json").exists() else None
         report = run_motion_corpus(grasps, args.n, args.out / "sequences"
                                    if args.corpus_command == "make" else args.out,
-                                   seed=args.seed, workers=args.workers,
+                                   seed=args.seed, workers=args.workers, ray=args.ray,
                                    progress=not args.quiet, gso_dir=gso,
                                    validation_share=args.validation_share)
         rate = report["this_run"]["sequences_per_hour"]
@@ -456,7 +459,7 @@ def _cmd_corpus(args: argparse.Namespace) -> None:
     report = run_grasp_corpus(args.objects, args.n, args.out, seed=args.seed,
                               workers=args.workers, per_scene=args.per_scene,
                               scenes_per_batch=args.scenes_per_batch,
-                              progress=not args.quiet)
+                              progress=not args.quiet, ray=args.ray)
     rate = report["this_run"]["grasps_per_second"]
     sys.stdout.write(
         f"{report['accepted']} grasps from {report['scenes']} scenes "

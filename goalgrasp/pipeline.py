@@ -33,6 +33,7 @@ from goalgrasp.body.mirror import Reflection, check_mirror_shape, mirror_pose
 from goalgrasp.features import goal_context
 from goalgrasp.goal_grasp import GoalGraspModel
 from goalgrasp.hands import HandChoice, check_hand, choose_hand
+from goalgrasp.model_cache import cached_models
 from goalgrasp.motion import Motion
 from goalgrasp.motion_mirror import mirror_motion
 from goalgrasp.objects import ObjectMesh, place_object
@@ -143,6 +144,9 @@ def resolve_start(
 
 
 def _models(body, gnet, mnet) -> tuple[GoalGraspModel, MotionModel, BodyModel]:
+    if isinstance(body, str) and not isinstance(gnet, GoalGraspModel) and (
+            not isinstance(mnet, MotionModel)):
+        return cached_models(body, gnet, mnet)  # loaded once per process
     if isinstance(body, str):
         given = gnet.body if isinstance(gnet, GoalGraspModel) else (
             mnet.body if isinstance(mnet, MotionModel) else None)

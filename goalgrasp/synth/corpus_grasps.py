@@ -14,9 +14,7 @@ the output does not depend on ``--workers`` nor on interruptions.
 
 from __future__ import annotations
 
-import contextlib
 import json
-import multiprocessing as mp
 import os
 import time
 from collections import Counter
@@ -27,6 +25,7 @@ import numpy as np
 
 from goalgrasp._atomic import atomic_path
 from goalgrasp.objects.catalogue import ObjectEntry, builtin_pool, list_folder
+from goalgrasp.parallel import check_backend, run_tasks
 from goalgrasp.synth.scenes import scene_at
 
 __all__ = ["object_pool", "run_grasp_corpus", "write_report"]
@@ -99,13 +98,16 @@ def _run_chunk(indices: list[int]) -> list[dict]:
 def run_grasp_corpus(
     objects: str, n: int, out: str | os.PathLike, seed: int = 0, workers: int = 1,
     per_scene: int = 6, progress: bool = True, config=None, scenes_per_batch: int = 8,
+    ray: str | None = None,
 ) -> dict:
     """Make (or resume) a grasp corpus of ``n`` scenes; returns the report (see module doc).
 
     ``config`` (a :class:`~goalgrasp.synth.grasps.GraspSynthConfig`) overrides the default
     search and solver settings (tests use a fast one); ``per_scene`` is applied to it. Scenes
     are solved ``scenes_per_batch`` at a time in fixed groups (0..k-1, k..2k-1, ...), so the
-    output does not depend on ``workers`` or on where a run was interrupted.
+    output does not depend on ``workers`` or on where a run was interrupted. ``ray``: run the
+    groups as tasks on that Ray cluster instead of local processes
+    (:func:`goalgrasp.parallel.run_tasks`; the same files).
     """
     import dataclasses
 
@@ -117,8 +119,7 @@ def run_grasp_corpus(
 
     if n < 1:
         raise ValueError(f"--n must be at least 1, got {n}")
-    if workers < 1:
-        raise ValueError(f"--workers must be at least 1, got {workers}")
+    check_backend(workers, ray)
     if scenes_per_batch < 1:
         raise ValueError(f"--scenes-per-batch must be at least 1, got {scenes_per_batch}")
     pool = object_pool(objects)
@@ -151,21 +152,15 @@ def run_grasp_corpus(
     bar = tqdm(total=n, initial=n - len(todo), desc="grasp scenes", unit="scene",
                disable=not progress)
     accepted = 0
-    with contextlib.ExitStack() as stack:
-        if workers == 1:
-            _init_worker(pool, seed, str(out), config_obj)
-            results = map(_run_chunk, chunks)
-        else:
-            procs = stack.enter_context(mp.get_context("fork").Pool(
-                workers, _init_worker, (pool, seed, str(out), config_obj)))
-            results = procs.imap_unordered(_run_chunk, chunks)
-        for records in results:
-            for record in records:
-                if record["index"] in done:
-                    continue  # redone with its group: counted already
-                accepted += len(record["accepted"])
-                bar.update()
-            bar.set_postfix(accepted=accepted)
+    for records in run_tasks(_run_chunk, chunks, setup=_init_worker,
+                             setup_args=(pool, seed, str(out), config_obj), workers=workers,
+                             ray=ray):
+        for record in records:
+            if record["index"] in done:
+                continue  # redone with its group: counted already
+            accepted += len(record["accepted"])
+            bar.update()
+        bar.set_postfix(accepted=accepted)
     bar.close()
     elapsed = time.perf_counter() - start
     gso_dir = str(objects) if (Path(objects) / "index.json").exists() else None

@@ -19,9 +19,7 @@ sequences from it.
 
 from __future__ import annotations
 
-import contextlib
 import json
-import multiprocessing as mp
 import os
 import time
 from collections import Counter
@@ -30,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from goalgrasp.parallel import check_backend, run_tasks
 from goalgrasp.synth.corpus_grasps import _atomic_json, _summary
 
 __all__ = ["run_motion_corpus", "grasp_files", "goal_order", "write_motion_report", "realism_table",
@@ -120,12 +119,14 @@ def _run_one(index: int) -> dict:
 def run_motion_corpus(
     grasps: str | os.PathLike, n: int, out: str | os.PathLike, seed: int = 0,
     workers: int = 1, progress: bool = True, config=None, gso_dir: str | None = None,
-    report: bool = True, validation_share: float | None = 0.1,
+    report: bool = True, validation_share: float | None = 0.1, ray: str | None = None,
 ) -> dict:
     """Make (or resume) ``n`` sequences from the grasp corpus ``grasps``; returns the report.
 
     ``config`` (a :class:`~goalgrasp.synth.motions.MotionConfig`) overrides the defaults;
-    ``validation_share``: see :func:`goal_order`.
+    ``validation_share``: see :func:`goal_order`; ``ray``: run the sequences as tasks on
+    that Ray cluster instead of local processes (:func:`goalgrasp.parallel.run_tasks`; the
+    same files).
     """
     import dataclasses
 
@@ -135,8 +136,7 @@ def run_motion_corpus(
 
     if n < 1:
         raise ValueError(f"--n must be at least 1, got {n}")
-    if workers < 1:
-        raise ValueError(f"--workers must be at least 1, got {workers}")
+    check_backend(workers, ray)
     cfg = config or MotionConfig()
     files = grasp_files(grasps)
     splits = [f.parent.name for f in files]  # grasps/{train,validation}/*.npz
@@ -167,18 +167,11 @@ def run_motion_corpus(
                disable=not progress)
     accepted = 0
     args = ([str(f) for f in files], order, seed, str(out), cfg, gso_dir)
-    with contextlib.ExitStack() as stack:
-        if workers == 1:
-            _init_worker(*args)
-            records = map(_run_one, todo)
-        else:
-            procs = stack.enter_context(mp.get_context("fork").Pool(workers, _init_worker,
-                                                                     args))
-            records = procs.imap_unordered(_run_one, todo)
-        for record in records:
-            accepted += bool(record["passed"])
-            bar.set_postfix(accepted=accepted)
-            bar.update()
+    for record in run_tasks(_run_one, todo, setup=_init_worker, setup_args=args,
+                            workers=workers, ray=ray):
+        accepted += bool(record["passed"])
+        bar.set_postfix(accepted=accepted)
+        bar.update()
     bar.close()
     elapsed = time.perf_counter() - started
     return write_motion_report(out, n, elapsed, len(todo), workers, gso_dir=gso_dir,
