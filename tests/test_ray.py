@@ -1,0 +1,112 @@
+"""Batch generation on a local Ray cluster (issue 19): the same bytes as the local run, and a
+worker killed in the middle of a run has its task rerun, leaving nothing half-written and
+nothing written twice. Skipped without Ray (``pip install -e '.[ray]'``)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+import time
+
+import pytest
+
+ray = pytest.importorskip("ray", reason="Ray is an optional extra: pip install -e '.[ray]'")
+
+from goalgrasp.batch import INDEX_FILE, generate_batch  # noqa: E402
+from goalgrasp.parallel import run_tasks  # noqa: E402
+from goalgrasp.rollout import RolloutConfig  # noqa: E402
+
+FAST = {"refine": False, "rollout_config": RolloutConfig(max_seconds=0.5)}
+SCENES = [{"object": "mug", "start_position": [-0.1, 0.0], "seed": s, "formats": "npz,glb"}
+          for s in range(3)] + [
+    {"object": "bowl", "object_position": [0.6, 0.3, 0.75], "start_position": [-0.2, 0.2],
+     "seed": 3, "formats": "npz"}]
+LIMIT_S = 180  # each test's bound (the first Ray workers import torch and load the models)
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """A two-CPU Ray cluster on this machine, on the loopback interface only."""
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+             object_store_memory=100 * 2**20, _node_ip_address="127.0.0.1")
+    yield
+    ray.shutdown()
+
+
+@pytest.fixture
+def deadline():
+    """Fail a test that runs past ``LIMIT_S`` (a hung cluster) instead of hanging the suite."""
+    def expire(*_):
+        raise TimeoutError(f"a Ray test ran past {LIMIT_S} s")
+
+    before = signal.signal(signal.SIGALRM, expire)
+    signal.alarm(LIMIT_S)
+    yield
+    signal.alarm(0)
+    signal.signal(signal.SIGALRM, before)
+
+
+@pytest.fixture(scope="module")
+def local_run(tmp_path_factory, anny_body):
+    """The reference: the scenes made in this process."""
+    out = tmp_path_factory.mktemp("local")
+    report = generate_batch(SCENES, out, progress=False, options=FAST)
+    assert report["ok"] == len(SCENES)
+    return out
+
+
+def files_of(out):
+    return {p.relative_to(out).as_posix(): p.read_bytes()
+            for p in sorted(out.glob("scene_*/*"))}
+
+
+def index_of(out):
+    return [json.loads(line) for line in (out / INDEX_FILE).read_text().splitlines()]
+
+
+def _fail_on_two(x: int) -> int:
+    if x == 2:
+        raise ValueError("two is refused")
+    return x * x
+
+
+def test_ray_tasks_give_every_result_and_the_task_own_errors(cluster, deadline):
+    assert sorted(run_tasks(abs, [-3, 1, -2], ray="auto")) == [1, 2, 3]
+    with pytest.raises(ValueError, match="two is refused"):
+        list(run_tasks(_fail_on_two, [1, 2, 3], ray="auto"))
+
+
+def test_ray_batch_writes_the_same_bytes_as_the_local_run(cluster, deadline, local_run,
+                                                           tmp_path):
+    report = generate_batch(SCENES[:3], tmp_path, progress=False, options=FAST, ray="auto")
+    assert report["ok"] == 3
+    ray_files, local_files = files_of(tmp_path), files_of(local_run)
+    assert sorted(ray_files) == [k for k in sorted(local_files) if "scene_000004" not in k]
+    for name, data in ray_files.items():
+        assert data == local_files[name], f"{name} differs between Ray and the local run"
+    pids = {r["pid"] for r in index_of(tmp_path)}
+    assert os.getpid() not in pids  # made by the cluster's workers
+
+
+def test_a_killed_worker_has_its_scene_made_again_once(cluster, deadline, local_run, tmp_path):
+    result: dict = {}
+    run = threading.Thread(target=lambda: result.update(generate_batch(
+        SCENES, tmp_path, progress=False, options=FAST, ray="auto")))
+    run.start()
+    killed = None
+    while run.is_alive() and killed is None:  # a worker writing a scene: kill it there
+        for stage in tmp_path.glob(".scene_*.tmp"):
+            killed = int(stage.name.split(".")[2])
+            os.kill(killed, signal.SIGKILL)
+            break
+        time.sleep(0.005)
+    run.join(LIMIT_S)
+    assert killed is not None, "no worker was caught in the middle of a scene"
+    assert result["ok"] == len(SCENES) and result["failed"] == []
+    assert not list(tmp_path.glob(".*")), "a half-written folder was left"
+    records = index_of(tmp_path)
+    assert sorted(r["name"] for r in records) == [f"scene_{i:06d}" for i in range(1, 5)]
+    assert killed not in {r["pid"] for r in records}  # its scene was made by another worker
+    assert files_of(tmp_path) == files_of(local_run)
