@@ -110,3 +110,28 @@ def test_a_killed_worker_has_its_scene_made_again_once(cluster, deadline, local_
     assert sorted(r["name"] for r in records) == [f"scene_{i:06d}" for i in range(1, 5)]
     assert killed not in {r["pid"] for r in records}  # its scene was made by another worker
     assert files_of(tmp_path) == files_of(local_run)
+
+
+TIMINGS = {"metrics_s", "seconds_per_motion", "gnet_s", "rollout_s", "mnet_refine_s",
+           "foot_planting_s", "motions_s"}
+
+
+def test_evaluate_on_ray_measures_what_the_local_run_measures(cluster, deadline, tmp_path):
+    import torch
+
+    from goalgrasp.evaluate.run import EvaluateConfig, run_evaluation
+
+    def rows(**backend):
+        cfg = EvaluateConfig(out=tmp_path / str(backend), objects="mug", heights=(0.8,),
+                             distances=(0.5, 1.5), refine=False, grid_max=0, progress=False,
+                             **backend)
+        return [{k: v for k, v in r.items() if k not in TIMINGS}
+                for r in run_evaluation(cfg)["rows"]]
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # the workers' arithmetic
+    try:
+        local = rows()
+    finally:
+        torch.set_num_threads(threads)
+    assert local and rows(ray="auto") == local

@@ -52,6 +52,7 @@ from goalgrasp.evaluate.scenarios import (
     list_objects,
     make_scenarios,
 )
+from goalgrasp.parallel import check_backend, run_tasks
 
 __all__ = ["EvaluateConfig", "add_evaluate_parser", "run_evaluate", "run_evaluation"]
 
@@ -118,6 +119,11 @@ class EvaluateConfig:
     """Show progress bars (tqdm, on stderr)."""
     wide_every: int = field(default=3)
     """Every this-many-th scenario of an object starts with a wide (10-30 deg) heading."""
+    workers: int = 1
+    """Local processes running the scenarios (1: this process; each worker one torch thread)."""
+    ray: str | None = None
+    """A Ray cluster running the scenarios instead (``auto``, ``local`` or an address;
+    :func:`goalgrasp.parallel.run_tasks`); ``out`` must be on a file system its nodes share."""
 
     def scenario_config(self) -> ScenarioConfig:
         return ScenarioConfig.from_edges(self.distances, heights=tuple(self.heights),
@@ -245,6 +251,31 @@ class _Generator:
         return rows
 
 
+_worker: dict[str, _Generator] = {}
+
+
+def _init_generator(cfg: EvaluateConfig, objects: dict[str, EvalObject], one_thread: bool
+                    ) -> None:
+    """A worker's setup (:func:`goalgrasp.parallel.run_tasks`): the models, loaded once."""
+    if one_thread:
+        import torch
+
+        torch.set_num_threads(1)  # one core per worker; threads would only contend
+    _worker["generator"] = _Generator(cfg, objects)
+
+
+def _run_scenario(item: tuple[Scenario, str]) -> dict[str, Any]:
+    """One scenario's ``rows.jsonl`` record (its rows, or the error of an impossible one)."""
+    sc, fingerprint = item
+    record: dict[str, Any] = {"job": f"gen:{sc.id}", "fingerprint": fingerprint}
+    try:
+        record["rows"] = _worker["generator"](sc)
+    except ValueError as exc:  # an impossible scenario (out of reach...): keep going
+        logger.warning("scenario %s failed: %s", sc.id, exc)
+        record.update(rows=[], error=str(exc))
+    return record
+
+
 # --- the evaluation -----------------------------------------------------------------------------
 def run_evaluation(cfg: EvaluateConfig) -> dict[str, Any]:
     """Run (or resume) an evaluation and write its outputs into ``cfg.out``.
@@ -264,6 +295,7 @@ def run_evaluation(cfg: EvaluateConfig) -> dict[str, Any]:
                          "reference data only")
     if isinstance(cfg.samples, bool) or cfg.samples < 1:
         raise ValueError(f"--samples must be at least 1, got {cfg.samples}")
+    check_backend(cfg.workers, cfg.ray)
     if cfg.max_reference is not None and cfg.max_reference < 1:
         raise ValueError(f"--max-reference must be at least 1, got {cfg.max_reference}")
     started = time.perf_counter()
@@ -290,17 +322,16 @@ def run_evaluation(cfg: EvaluateConfig) -> dict[str, Any]:
 
     todo = [s for s in scenarios if f"gen:{s.id}" not in done]
     if todo:
-        generator = _Generator(cfg, {o.key: o for o in objects})
-        for sc in tqdm(todo, desc="evaluate scenarios", unit="scenario",
-                       disable=not cfg.progress):
-            record: dict[str, Any] = {"job": f"gen:{sc.id}", "fingerprint": fingerprint}
-            try:
-                record["rows"] = generator(sc)
-            except ValueError as exc:  # an impossible scenario (out of reach...): keep going
-                logger.warning("scenario %s failed: %s", sc.id, exc)
-                record.update(rows=[], error=str(exc))
-            _append(rows_path, record)
+        bar = tqdm(total=len(todo), desc="evaluate scenarios", unit="scenario",
+                   disable=not cfg.progress)
+        setup = (cfg, {o.key: o for o in objects}, cfg.workers > 1 or cfg.ray is not None)
+        for record in run_tasks(_run_scenario, [(sc, fingerprint) for sc in todo],
+                                setup=_init_generator, setup_args=setup, workers=cfg.workers,
+                                ray=cfg.ray):
+            _append(rows_path, record)  # in completion order; the table is in scenario order
             done[record["job"]] = record
+            bar.update()
+        bar.close()
     ref_todo = [j for j in ref_jobs if j[0] not in done]
     if ref_todo:
         from goalgrasp.data.reference import SequenceBodies
@@ -325,7 +356,7 @@ def run_evaluation(cfg: EvaluateConfig) -> dict[str, Any]:
     results: dict[str, Any] = {
         "schema_version": SCHEMA_VERSION,
         "config": {**{k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(cfg).items()
-                      if k not in ("progress", "restart")},
+                      if k not in ("progress", "restart", "workers", "ray")},
                    "bands": [list(b) for b in scenario_cfg.bands], "fingerprint": fingerprint},
         "counts": {"objects": len(objects), "scenarios": len(scenarios), "rows": len(rows),
                    "failed_scenarios": sum(f["job"].startswith("gen:") for f in failures)},
@@ -394,6 +425,10 @@ def add_evaluate_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--save-motions", action="store_true", help="also write motions/*.npz")
     p.add_argument("--restart", action="store_true",
                    help="discard an earlier run's rows in --out instead of resuming")
+    p.add_argument("--workers", type=int, default=1,
+                   help="local processes running the scenarios (default: 1, this process)")
+    p.add_argument("--ray", default=None, metavar="auto|local|ADDRESS",
+                   help="run the scenarios on a Ray cluster instead (docs/cluster.md)")
     p.add_argument("--threads", type=int, default=None,
                    help="torch CPU threads (default: torch's; 1 is fastest on a busy machine)")
     p.add_argument("--quiet", action="store_true", help="print errors only")
@@ -422,7 +457,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
         refine=not args.no_refine, support=args.support, hand=args.hand,
         gso_dir=args.gso_dir, smplx_model=args.smplx_model,
         grid_max=args.grid_max, save_motions=args.save_motions, restart=args.restart,
-        progress=not args.quiet)
+        progress=not args.quiet, workers=args.workers, ray=args.ray)
     res = run_evaluation(cfg)
     gen = res["summaries"]["generated"]
     parts = []
