@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 from goalgrasp._version import __version__
 
 if TYPE_CHECKING:
+    from goalgrasp.batch import generate_batch
     from goalgrasp.body import create_body, standing_pose
     from goalgrasp.motion import Motion, load_motion, save_motion
     from goalgrasp.pipeline import generate, grasp
@@ -23,10 +24,10 @@ if TYPE_CHECKING:
 _PUBLIC = {"create_body": "goalgrasp.body", "standing_pose": "goalgrasp.body",
            "Motion": "goalgrasp.motion", "load_motion": "goalgrasp.motion",
            "save_motion": "goalgrasp.motion", "generate": "goalgrasp.pipeline",
-           "grasp": "goalgrasp.pipeline"}
+           "grasp": "goalgrasp.pipeline", "generate_batch": "goalgrasp.batch"}
 
-__all__ = ["__version__", "Motion", "create_body", "generate", "grasp", "load_motion",
-           "save_motion", "standing_pose"]
+__all__ = ["__version__", "Motion", "create_body", "generate", "generate_batch", "grasp",
+           "load_motion", "save_motion", "standing_pose"]
 
 
 def __getattr__(name: str) -> Any:

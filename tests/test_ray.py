@@ -12,6 +12,10 @@ import time
 
 import pytest
 
+# Before Ray is imported: its nodes then bind the loopback address, never a network interface.
+os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
+# Workers at the test's own priority (Ray's default adds 15: starved on a busy machine).
+os.environ.setdefault("RAY_worker_niceness", "0")
 ray = pytest.importorskip("ray", reason="Ray is an optional extra: pip install -e '.[ray]'")
 
 from goalgrasp.batch import INDEX_FILE, generate_batch  # noqa: E402
@@ -23,14 +27,15 @@ SCENES = [{"object": "mug", "start_position": [-0.1, 0.0], "seed": s, "formats":
           for s in range(3)] + [
     {"object": "bowl", "object_position": [0.6, 0.3, 0.75], "start_position": [-0.2, 0.2],
      "seed": 3, "formats": "npz"}]
-LIMIT_S = 180  # each test's bound (the first Ray workers import torch and load the models)
+LIMIT_S = 300  # each test's bound (the first Ray workers import torch and load the models)
 
 
 @pytest.fixture(scope="module")
 def cluster():
     """A two-CPU Ray cluster on this machine, on the loopback interface only."""
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
-             object_store_memory=100 * 2**20, _node_ip_address="127.0.0.1")
+             object_store_memory=100 * 2**20)
+    assert {n["NodeManagerAddress"] for n in ray.nodes()} == {"127.0.0.1"}
     yield
     ray.shutdown()
 
@@ -135,3 +140,23 @@ def test_evaluate_on_ray_measures_what_the_local_run_measures(cluster, deadline,
     finally:
         torch.set_num_threads(threads)
     assert local and rows(ray="auto") == local
+
+
+def test_the_grasp_corpus_on_ray_is_the_local_corpus(cluster, deadline, anny_body, tmp_path):
+    from goalgrasp.synth.corpus_grasps import run_grasp_corpus
+    from goalgrasp.synth.grasp_search import GraspSearchConfig
+    from goalgrasp.synth.grasps import GraspSynthConfig
+    from goalgrasp.synth.wholebody import WholeBodyConfig
+
+    fast = GraspSynthConfig(search=GraspSearchConfig(sites=6, rolls=3, keep=3),
+                            wholebody=WholeBodyConfig(iterations=250, lr=0.05))
+
+    def corpus(out, **backend):
+        report = run_grasp_corpus("builtin", 1, out, seed=5, per_scene=1, progress=False,
+                                  config=fast, scenes_per_batch=1, **backend)
+        assert report["scenes"] == 1
+        return {p.relative_to(out).as_posix(): p.read_bytes()
+                for p in sorted((out / "grasps").rglob("*.npz"))}
+
+    local = corpus(tmp_path / "local", workers=1)
+    assert corpus(tmp_path / "ray", ray="auto") == local
