@@ -299,7 +299,7 @@ def _cmd_pose(args: argparse.Namespace) -> None:
     sys.stdout.write(f"wrote {args.out}/scene.glb, body.ply, object.ply, pose.npz\n")
 
 
-def _cmd_generate(args: argparse.Namespace) -> None:
+def _cmd_generate(args: argparse.Namespace) -> int | None:
     import numpy as np
 
     from goalgrasp.batch import check_formats, write_motions
