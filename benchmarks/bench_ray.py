@@ -5,8 +5,9 @@
 
 Runs the same scenes twice on this machine: local processes (``--workers``), then tasks on a
 local Ray cluster of as many CPUs (started here, loopback only), and checks that both runs
-wrote the same bytes. Prints the wall times, Ray's overhead (its wall time over the local
-one, minus 1; the cluster's start is reported apart, a real cluster runs for many jobs), the
+wrote the same bytes; then once more on the same, warm cluster. Prints the wall times, Ray's
+overhead (its wall time over the local one, minus 1; the cluster's start is reported apart, a
+real cluster runs for many jobs), the seconds each worker spent inside its scenes, the
 CPU seconds and bytes per scene, and the throughput they project for a cluster of
 ``--nodes`` nodes of ``--cores`` cores (docs/cluster.md). The default settings are the tests'
 fast ones (no refinement, roll-outs of at most 2 s): ``--full`` measures real scenes.
@@ -48,6 +49,15 @@ def index_of(out: Path) -> list[dict]:
     return [json.loads(line) for line in (out / "index.jsonl").read_text().splitlines()]
 
 
+def busy(out: Path) -> list[float]:
+    """Seconds each worker process spent inside its scenes (the rest of the run's wall time
+    is its start, the models' loading and waiting)."""
+    per: dict[int, float] = {}
+    for r in index_of(out):
+        per[r["pid"]] = per.get(r["pid"], 0.0) + r["wall_s"]
+    return sorted(round(v, 1) for v in per.values())
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenes", type=int, default=20)
@@ -83,10 +93,16 @@ def main() -> None:
     clock = time.perf_counter()
     on_ray = generate_batch(work, root / "ray", ray="auto", **common)
     ray_wall = time.perf_counter() - clock
+    # Again on the same cluster: its workers have imported torch and goalgrasp already (a
+    # cluster that runs job after job); each loads the models once more for the new run.
+    clock = time.perf_counter()
+    generate_batch(work, root / "ray_warm", ray="auto", **common)
+    warm_wall = time.perf_counter() - clock
     ray.shutdown()
 
     assert local["ok"] == on_ray["ok"], (local, on_ray)
-    same = files_of(root / "local") == files_of(root / "ray")
+    same = (files_of(root / "local") == files_of(root / "ray")
+            == files_of(root / "ray_warm"))
     records = [r for r in index_of(root / "local") if r["status"] == "ok"]
     ray_records = [r for r in index_of(root / "ray") if r["status"] == "ok"]
     cpu = float(np.mean([r["cpu_s"] for r in records]))
@@ -102,6 +118,9 @@ def main() -> None:
         "local_wall_s": round(local_wall, 2), "ray_wall_s": round(ray_wall, 2),
         "ray_cluster_start_s": round(start_wall, 2),
         "ray_overhead_pct": round(100 * (ray_wall / local_wall - 1), 1),
+        "ray_warm_wall_s": round(warm_wall, 2),
+        "ray_warm_overhead_pct": round(100 * (warm_wall / local_wall - 1), 1),
+        "busy_s_per_worker": {run: busy(root / run) for run in ("local", "ray", "ray_warm")},
         "cpu_s_per_scene_local": round(cpu, 3), "cpu_s_per_scene_ray": round(ray_cpu, 3),
         "bytes_per_scene": int(size), "frames_per_scene": round(frames, 1),
         "projection": {"nodes": args.nodes, "cores_per_node": args.cores,
@@ -113,7 +132,8 @@ def main() -> None:
     }
     print(json.dumps(figures, indent=1))
     print(f"\nlocal {local_wall:.1f} s, Ray {ray_wall:.1f} s (+{start_wall:.1f} s cluster start): "
-          f"overhead {figures['ray_overhead_pct']:+.1f} %; {cpu:.2f} CPU s and "
+          f"overhead {figures['ray_overhead_pct']:+.1f} %, warm cluster {warm_wall:.1f} s "
+          f"({figures['ray_warm_overhead_pct']:+.1f} %); {cpu:.2f} CPU s and "
           f"{size / 1e6:.2f} MB per scene; same bytes: {same}; a {args.nodes}-node cluster of "
           f"{args.cores} cores: {int(per_hour)} scenes/hour, "
           f"{figures['projection']['write_MB_per_s']} MB/s to storage")
