@@ -99,6 +99,17 @@ def test_batch_writes_each_scene_and_an_index_and_resumes(anny_body, tmp_path):
     names = [r["name"] for r in index_lines(out)]
     assert len(names) == len(set(names)) == 3
 
+    # A driver killed after a scene's rename, before its index line: the line comes back.
+    kept = [r for r in index_lines(out) if r["name"] != "scene_000001"]
+    (out / INDEX_FILE).write_text("".join(json.dumps(r) + "\n" for r in kept)
+                                  + '{"name": "scene_0000', encoding="utf-8")  # a cut line
+    resumed = generate_batch(scenes, out, progress=False, options=FAST)
+    assert resumed["new"] == 0 and resumed["ok"] == 2
+    lines = index_lines(out)
+    assert sorted(r["name"] for r in lines) == ["scene_000001", "scene_000002", "scene_000003"]
+    assert [r.get("recovered") for r in lines if r["name"] == "scene_000001"] == [True]
+    assert files_of(out) == first
+
     # A line changed under a finished folder is refused.
     changed = SCENES[:2] + [{**SCENES[2], "seed": 5}]
     with pytest.raises(ValueError, match="line 3 of the scenes file differs"):
