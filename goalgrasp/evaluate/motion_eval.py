@@ -2,10 +2,13 @@
 
 Per motion (:func:`motion_metrics`; units in the names):
 
-- ``holds``: at the grasp frame, the thumb and two other fingers of the grasping hand
-  (``motion.hand``; the left hand's are the mirror twins of the right's) within 5 mm of the
-  object; ``penetration_mm``: the deepest vertex of that hand inside it, and ``inside_pct``:
-  the share of that hand's vertices inside; ``hand_side_cm``: how far the grasping hand's
+- ``holds``: issue 15's hold at the grasp frame (:func:`goalgrasp.metrics.firm_hold`): at
+  least 10 vertices of the grasping hand (``motion.hand``; the left hand's are the mirror
+  twins of the right's) within 5 mm of the object, their contact normals at least 120° apart,
+  none deeper than 10 mm; ``contact_vertices`` and ``contact_spread_deg`` are its figures;
+  ``fingers_touch``: the thumb and two other fingers within 5 mm (the earlier test, which a hand
+  resting on an edge passes); ``penetration_mm``: the deepest vertex of that hand inside it,
+  and ``inside_pct``: the share of that hand's vertices inside; ``hand_side_cm``: how far the grasping hand's
   centre is on its own side of the pelvis at the grasp (negative: across the body's midline);
 - ``foot_sliding_pct``: the paper's foot sliding on the whole mesh;
 - ``ground_penetration_pct``: frames whose lowest vertex is below -1 cm, ``ground_min_cm``: the
@@ -41,6 +44,7 @@ from goalgrasp.body.mirror import hand_regions
 from goalgrasp.metrics import (
     contact_mask,
     finger_contacts,
+    firm_hold,
     foot_sliding,
     gait_figures,
     grasp_holds,
@@ -106,8 +110,12 @@ def motion_metrics(motion: Motion, body: BodyModel | None = None,
     heading = motion.heading(g)
     lateral = float((hand.double().mean(0)[:2].numpy() - motion.joints[g, 0, :2])
                     @ np.array([-math.sin(heading), math.cos(heading)]))
+    firm = firm_hold(hand, surface)
     out: dict[str, Any] = {
-        "holds": bool(grasp_holds(finger_contacts(mask, fingers, hand_ids))),
+        "holds": firm.holds,
+        "contact_vertices": firm.contacts,
+        "contact_spread_deg": firm.spread_deg,
+        "fingers_touch": bool(grasp_holds(finger_contacts(mask, fingers, hand_ids))),
         "penetration_mm": pen.depth_mm,
         "hand_side_cm": 100.0 * (lateral if motion.hand == "left" else -lateral),
         "inside_pct": pen.inside_share * 100.0,
@@ -147,7 +155,7 @@ def evaluate_motions(motions: Sequence[Motion], body: BodyModel | None = None
     summary: dict[str, Any] = {"motions": len(rows)}
     for key in rows[0]:
         values = [r[key] for r in rows if key in r]
-        if key in ("holds", "reached", "support_ok"):
+        if key in ("holds", "fingers_touch", "reached", "support_ok"):
             summary[f"{key}_pct"] = 100.0 * float(np.mean(values))
         else:
             summary[key] = float(np.nanmean(values)) if not all(

@@ -114,19 +114,23 @@ def build_summaries(rows: list[dict[str, Any]], bands: tuple[tuple[float, float]
 
 
 # --- Markdown -----------------------------------------------------------------------------------
-_HEADER = ("| data | motions | grasp holds | reached by MNet | foot sliding, median / mean | "
-           "ground min, median (worst) | hand penetration, median | head error, median | "
-           "steps, median | max vertex speed, median (max) | time / motion |")
+_HEADER = ("| data | motions | grasp holds (fingers touch) | reached by MNet | "
+           "foot sliding, median / mean | ground min, median (worst) | hand penetration, median | "
+           "support within 1 cm | head error, median | steps, median | "
+           "max vertex speed, median (max) | time / motion |")
 
 
 def _line(label: str, s: dict[str, Any]) -> str:
     cells = [
-        label, str(s["motions"]), _num(s["holds_pct"], "{:.0f}", " %"),
+        label, str(s["motions"]),
+        _num(s["holds_pct"], "{:.0f}", " %") if s.get("fingers_touch_pct") is None
+        else _pair(s["holds_pct"], s["fingers_touch_pct"], "{:.0f}", " %"),
         _num(s["reached_pct"], "{:.0f}", " %"),
         "-" if s["foot_sliding_median_pct"] is None else
         f"{_num(s['foot_sliding_median_pct'])} / {_num(s['foot_sliding_mean_pct'])} %",
         _pair(s["ground_min_median_cm"], s["ground_min_worst_cm"], "{:.1f}", " cm"),
         _num(s["penetration_median_mm"], "{:.1f}", " mm"),
+        _num(s.get("support_ok_pct"), "{:.0f}", " %"),
         _num(s["head_error_median_deg"], "{:.1f}", " deg"),
         _num(s["steps_median"], "{:.0f}"),
         _pair(s["max_vertex_speed_median_m_s"], s["max_vertex_speed_max_m_s"], "{:.1f}",
@@ -137,7 +141,7 @@ def _line(label: str, s: dict[str, Any]) -> str:
 
 
 def _table(lines: list[tuple[str, dict[str, Any]]]) -> list[str]:
-    return [_HEADER, "|" + " --- |" * 11] + [_line(label, s) for label, s in lines
+    return [_HEADER, "|" + " --- |" * 12] + [_line(label, s) for label, s in lines
                                               if s["motions"]]
 
 
@@ -202,8 +206,12 @@ def results_markdown(results: dict[str, Any]) -> str:
     lines += ["", "## Naturalness, all start distances", ""]
     lines += naturalness_table(rows) + ["", targets_note()]
     lines += ["", "## Notes", "",
-              "- grasp holds: thumb and two other right fingers within 5 mm of the object at "
-              "the grasp frame; reached by MNet: the roll-out got there before the refinement.",
+              "- grasp holds: at the grasp frame, at least 10 vertices of the grasping hand within "
+              "5 mm of the object, their contact normals at least 120 deg apart, none deeper "
+              "than 10 mm (issue 15); fingers touch, in brackets: the thumb and two other "
+              "fingers within 5 mm; reached by MNet: the roll-out got there before the "
+              "refinement; support within 1 cm: motions whose body stays out of the support "
+              "but for 1 cm.",
               "- foot sliding: frames whose lowest body vertex moves more than 1 cm between "
               "frames at 30 fps (whole mesh; CMU clips: their foot joints, so compare them in "
               "the gait table's foot-points column, measured alike on every source).",

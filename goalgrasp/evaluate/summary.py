@@ -20,6 +20,8 @@ __all__ = ["SUMMARY_KEYS", "group_rows", "summarise", "values"]
 # (summary key, row key, statistic); "share" is the percentage of true values.
 _STATS: tuple[tuple[str, str, str], ...] = (
     ("holds_pct", "holds", "share"),
+    ("fingers_touch_pct", "fingers_touch", "share"),
+    ("contact_spread_median_deg", "contact_spread_deg", "median"),
     ("reached_pct", "reached", "share"),
     ("foot_sliding_median_pct", "foot_sliding_pct", "median"),
     ("foot_sliding_mean_pct", "foot_sliding_pct", "mean"),

@@ -31,10 +31,12 @@ from goalgrasp.metrics.body_figures import (
     sequence_gait,
 )
 from goalgrasp.metrics.contact import (
+    FirmHold,
     HandPenetration,
     SurfaceLike,
     contact_mask,
     finger_contacts,
+    firm_hold,
     grasp_holds,
     hand_penetration,
 )
@@ -121,6 +123,8 @@ __all__ = [
     "FootStrike",
     "gait_figures",
     "grasp_holds",
+    "firm_hold",
+    "FirmHold",
     "ground_contact",
     "GroundContact",
     "hand_penetration",

@@ -1,4 +1,6 @@
-"""Hand and object: penetration, contact, which fingers touch, whether a grasp holds.
+"""Hand and object: penetration, contact, which fingers touch, whether a grasp holds
+(:func:`grasp_holds`: the fingers touch; :func:`firm_hold`: enough skin touches from opposite
+sides, issue 15's definition).
 
 Conventions (DESIGN §2, §9): world frame, meters in; penetration depth out in millimeters,
 shares as fractions in [0, 1]. Inputs are ``torch.Tensor`` or ``numpy.ndarray`` (computed in
@@ -12,6 +14,7 @@ with ``torch.as_tensor``), under ``torch.no_grad``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Protocol
@@ -29,6 +32,8 @@ __all__ = [
     "contact_mask",
     "finger_contacts",
     "grasp_holds",
+    "FirmHold",
+    "firm_hold",
 ]
 
 
@@ -169,3 +174,60 @@ def grasp_holds(fingers: Mapping[str, np.ndarray | bool]) -> np.ndarray | bool:
     others = sum(np.asarray(fingers[f], dtype=np.int64) for f in FINGERS if f != "thumb")
     holds = np.asarray(fingers["thumb"], dtype=bool) & (others >= 2)
     return bool(holds) if holds.ndim == 0 else holds
+
+
+#: Issue 15's hold: this many hand vertices within 5 mm of the surface, their surface normals
+#: spread at least this far apart (opposite sides of the object), the hand at most this deep.
+FIRM_MIN_CONTACTS, FIRM_MIN_SPREAD_DEG, FIRM_MAX_DEPTH_MM = 10, 120.0, 10.0
+
+
+@dataclass
+class FirmHold:
+    """Whether one hand pose holds the object firmly (see :func:`firm_hold`).
+
+    Attributes:
+        holds: all three conditions below.
+        contacts: hand vertices within the contact threshold of the surface.
+        spread_deg: the largest angle between the outward surface normals at the contacts'
+            nearest points (0 with fewer than two contacts), degrees; a grip on opposite faces
+            reads near 180, fingers resting on one face or an edge near 0-90.
+        depth_mm: the deepest hand vertex inside the object, millimeters.
+    """
+
+    holds: bool
+    contacts: int
+    spread_deg: float
+    depth_mm: float
+
+
+def firm_hold(hand_vertices: ArrayLike, surface, threshold: float = 0.005) -> FirmHold:
+    """Issue 15's hold test of one hand pose: at least :data:`FIRM_MIN_CONTACTS` vertices
+    within ``threshold`` of the surface, contact normals at least :data:`FIRM_MIN_SPREAD_DEG`
+    apart, no vertex deeper than :data:`FIRM_MAX_DEPTH_MM`.
+
+    Args:
+        hand_vertices: (K, 3) the grasping hand's vertices, meters, world frame.
+        surface: the object's surface with ``nearest(points)`` (normals) and
+            ``signed_distance(points)``, e.g. :class:`goalgrasp.objects.ObjectSurface`.
+        threshold: contact distance, meters (5 mm).
+    Returns:
+        :class:`FirmHold`.
+    """
+    v = torch.as_tensor(as_numpy(hand_vertices), dtype=torch.float64)
+    if v.dim() != 2 or v.shape[-1] != 3 or v.shape[0] == 0:
+        raise ValueError(f"hand_vertices must have shape (K, 3) with K > 0, got "
+                         f"{tuple(v.shape)}.")
+    with torch.no_grad():
+        query = surface.nearest(v.to(surface.vertices.dtype))
+    sd = query.signed_distances.double().cpu()
+    touching = sd <= threshold
+    normals = query.normals.double().cpu()[touching]
+    spread = 0.0
+    if len(normals) >= 2:
+        lowest_cos = float((normals @ normals.T).min().clamp(-1.0, 1.0))
+        spread = math.degrees(math.acos(lowest_cos))
+    contacts = int(touching.sum())
+    depth = float((-sd.min()).clamp_min(0.0) * 1000.0)
+    holds = (contacts >= FIRM_MIN_CONTACTS and spread >= FIRM_MIN_SPREAD_DEG
+             and depth <= FIRM_MAX_DEPTH_MM)
+    return FirmHold(holds=holds, contacts=contacts, spread_deg=spread, depth_mm=depth)

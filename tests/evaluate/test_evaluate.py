@@ -133,7 +133,8 @@ def test_object_folders_skip_unreadable_meshes_and_refuse_empty_ones(tmp_path):
 
 # --- summaries and writers ----------------------------------------------------------------------
 def _rows():
-    base = dict(source="generated", holds=True, reached=False, penetration_mm=1.0,
+    base = dict(source="generated", holds=True, fingers_touch=True, reached=False,
+                penetration_mm=1.0, support_ok=True,
                 head_error_last_s_deg=10.0, n_steps=3.0, ground_min_cm=-0.5,
                 max_vertex_speed_m_s=4.0, seconds_per_motion=6.0, table_height_m=0.8,
                 heading_kind="narrow")
@@ -187,7 +188,9 @@ def test_markdown_json_and_plots_are_written(tmp_path):
     md = results_markdown(_results(rows))
     assert "## Start distance 0.5-1.5 m" in md and "## Start distance 1.5-3 m" in md
     line = next(x for x in md.splitlines() if x.startswith("| GOAL (generated) | 4 |"))
-    assert "| 75 % | 0 % | 2.5 / 4.0 % |" in line and "-0.8 (-1.5) cm" in line
+    # holds by issue 15's test, the fingers-touch share in brackets; support within 1 cm
+    assert "| 75 (100) % | 0 % | 2.5 / 4.0 % |" in line and "-0.8 (-1.5) cm" in line
+    assert "| 1.0 mm | 100 % |" in line
     cmu = next(x for x in md.splitlines() if x.startswith("| CMU mocap |"))
     assert cmu.count("| - |") >= 3                      # no hand or head metric for mocap
     assert "| corpus | 1 |" in md and "6.7 %" in md

@@ -71,3 +71,35 @@ def test_finger_contacts_batched_and_subset() -> None:
         finger_contacts(np.ones(2, dtype=bool), fingers, vertex_ids=[10, 11])
     with pytest.raises(ValueError, match=r"right_fingers lacks \['pinky'\]"):
         finger_contacts(np.ones(12, dtype=bool), {k: fingers[k] for k in list(fingers)[:4]})
+
+
+def _box_surface(size: float = 0.06):
+    import trimesh
+
+    from goalgrasp.objects import ObjectSurface
+    mesh = trimesh.creation.box(extents=(size, size, size))
+    return ObjectSurface(np.asarray(mesh.vertices), np.asarray(mesh.faces))
+
+
+def test_firm_hold_needs_opposite_faces_enough_contacts_and_shallow_depth() -> None:
+    from goalgrasp.metrics import firm_hold
+    surface = _box_surface()  # faces at x, y, z = +-0.03 m
+    yz = np.stack(np.meshgrid(np.linspace(-0.01, 0.01, 3), np.linspace(-0.01, 0.01, 3)),
+                  -1).reshape(-1, 2)  # 9 points on a face
+    left = np.column_stack([np.full(9, -0.032), yz])
+    right = np.column_stack([np.full(9, 0.032), yz])
+    pinch = firm_hold(np.concatenate([left, right]), surface)
+    assert pinch.holds and pinch.contacts == 18 and pinch.spread_deg == pytest.approx(180.0)
+    # One face only (a hand resting on a side): enough contacts, no opposition.
+    one_face = firm_hold(np.concatenate([right, right + [0.002, 0.0, 0.0]]), surface)
+    assert not one_face.holds and one_face.contacts == 18 and one_face.spread_deg < 1.0
+    # An edge: two faces at 90 degrees is not a grip.
+    top = np.column_stack([yz[:, 0], yz[:, 1], np.full(9, 0.032)])
+    edge = firm_hold(np.concatenate([right, top]), surface)
+    assert not edge.holds and edge.spread_deg == pytest.approx(90.0, abs=1.0)
+    # Too few touching vertices, or the hand 15 mm inside.
+    assert not firm_hold(np.concatenate([left[:4], right[:4]]), surface).holds
+    deep = firm_hold(np.concatenate([left, right, [[0.0, 0.0, 0.015]]]), surface)
+    assert not deep.holds and deep.depth_mm == pytest.approx(15.0, abs=0.1)
+    with pytest.raises(ValueError, match=r"\(K, 3\)"):
+        firm_hold(np.zeros((0, 3)), surface)
