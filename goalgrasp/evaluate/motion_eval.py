@@ -8,8 +8,9 @@ Per motion (:func:`motion_metrics`; units in the names):
   none deeper than 10 mm; ``contact_vertices`` and ``contact_spread_deg`` are its figures;
   ``fingers_touch``: the thumb and two other fingers within 5 mm (the earlier test, which a hand
   resting on an edge passes); ``penetration_mm``: the deepest vertex of that hand inside it,
-  and ``inside_pct``: the share of that hand's vertices inside; ``hand_side_cm``: how far the grasping hand's
-  centre is on its own side of the pelvis at the grasp (negative: across the body's midline);
+  and ``inside_pct``: the share of that hand's vertices inside; ``hand_side_cm``: how far the
+  grasping hand's centre is on its own side of the pelvis at the grasp (negative: across the
+  body's midline);
 - ``foot_sliding_pct``: the paper's foot sliding on the whole mesh;
 - ``ground_penetration_pct``: frames whose lowest vertex is below -1 cm, ``ground_min_cm``: the
   lowest height, ``floating_pct``: frames whose lowest vertex is above 2 cm;
