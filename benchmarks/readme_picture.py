@@ -3,7 +3,10 @@ distances, the default table under each object, five frames and a close-up of th
 grasp per row (issue 15, item 4).
 
     PYTHONPATH=. python benchmarks/readme_picture.py [--out docs/images/motions.png]
-        [--gnet PATH] [--mnet PATH] [--seed 0]
+        [--gnet PATH] [--mnet PATH] [--seed 0] [--sheet]
+
+``--sheet`` adds six more rows (the other built-ins, near starts of 0.7-0.9 m, tables of
+0.6 and 1.0 m): the dozen-motion contact sheet looked at before a change to motions lands.
 
 Every row is ``goalgrasp.generate`` with the default model (or the given weights) and the
 default table; the object's bottom is 0.7-0.9 m high. Prints one line per motion (frames,
@@ -26,6 +29,9 @@ from goalgrasp.pipeline import generate
 SCENES = [("mug", 0.80, 0, 1.0, 180), ("bottle", 0.85, 0, 1.8, 200),
           ("box", 0.75, 20, 2.6, 170), ("bowl", 0.80, 0, 1.3, 160),
           ("cup", 0.70, 0, 2.2, 190), ("wineglass", 0.90, 30, 2.8, 180)]
+SHEET_SCENES = [("sphere", 0.80, 0, 0.7, 180), ("cylinder", 0.60, 0, 1.6, 150),
+                ("handle", 0.80, 90, 0.9, 200), ("banana", 0.75, 40, 2.4, 180),
+                ("mug", 1.00, 120, 2.9, 210), ("box", 0.60, 0, 0.8, 180)]
 CELL = (220, 180)
 
 
@@ -48,10 +54,12 @@ def main() -> None:
     parser.add_argument("--gnet", default=None, help="GNet weights (default: the shipped)")
     parser.add_argument("--mnet", default=None, help="MNet weights (default: the shipped)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--sheet", action="store_true",
+                        help="twelve rows: add six more objects, distances and table heights")
     args = parser.parse_args()
     torch.set_num_threads(1)
     images = []
-    for name, z, yaw, dist, bearing in SCENES:
+    for name, z, yaw, dist, bearing in SCENES + (SHEET_SCENES if args.sheet else []):
         b = math.radians(bearing)
         pos = (0.6, 0.0, z)
         start = (pos[0] + dist * math.cos(b), pos[1] + dist * math.sin(b))
