@@ -23,6 +23,8 @@ import torch
 from goalgrasp.body.base import BodyModel
 from goalgrasp.body.limits import joint_limits
 from goalgrasp.features import repeat_rest
+from goalgrasp.refine.convergence import Convergence
+from goalgrasp.refine.partial_pose import PartialPose, depends_on
 from goalgrasp.refine.support_term import SupportDistance, support_candidates, support_penalty
 
 __all__ = ["FootPlantConfig", "foot_contacts_of", "leg_joint_ids", "plant_feet"]
@@ -35,7 +37,9 @@ class FootPlantConfig:
     height: float = 0.05       #: a foot whose lowest sole vertex is below this (m) ...
     speed: float = 1.0         #: ... and whose sole centre moves slower than this (m/s) stands
     min_frames: int = 4        #: shorter contact runs are ignored
-    iterations: int = 150
+    iterations: int = 150      #: Adam steps, at most
+    tolerance: float = 0.01    #: stop once a window's mean loss falls by less than this share
+    window: int = 10           #: steps per convergence window (:mod:`.convergence`)
     lr: float = 0.02
     feet: float = 2e4          #: per m^2 of pinned sole vertex error
     swing: float = 0.2         #: weight of the shifted path between contacts (pins: 1)
@@ -190,6 +194,7 @@ def plant_feet(
     if support is not None and cfg.support > 0:
         near = support_candidates(body, shapes.to(dtype), rot_in, trans_in, support, cap=400,
                                   stride=3)
+        near = near[depends_on(body, near, legs)]  # the others do not move with the legs
         ids = torch.cat([ids, near.to(ids.device)])
     rest = body.rest(shapes, vertex_ids=ids)
     flat_r, flat_t = rot_in.flatten(0, 1), trans_in.flatten(0, 1)
@@ -212,13 +217,13 @@ def plant_feet(
     delta = torch.zeros(batch, frames, len(legs), 3, dtype=dtype, requires_grad=True)
     inner = valid[:, 2:, None, None]  # a second difference needs its next frame
     optim = torch.optim.Adam([delta], lr=cfg.lr)
+    poser = PartialPose(body, repeat_rest(rest, frames), flat_r, flat_t, legs)  # legs move
 
     def evaluate():
         angles = angles0 + delta * free
         leg_rot = leg_limits.from_angles(angles)
         rot = rot_in.index_copy(2, legs, leg_rot)
-        v = body.pose(repeat_rest(rest, frames), rot.flatten(0, 1), flat_t).vertices
-        v = v.reshape(batch, frames, -1, 3)
+        v = poser.vertices(rot.flatten(0, 1)).reshape(batch, frames, -1, 3)
         loss = 0.0
         for f in (0, 1):
             err = (v[:, :, pos[f]] - targets[f]).square().sum(-1).mean(-1)
@@ -235,11 +240,14 @@ def plant_feet(
         loss = loss + cfg.limits * (over.square() * free).sum()
         return loss, rot
 
+    stop = Convergence(cfg.window, cfg.tolerance, min_iterations=2 * cfg.window)
     for _ in range(cfg.iterations):
         optim.zero_grad(set_to_none=True)
         loss, _ = evaluate()
         loss.backward()
         optim.step()
+        if stop.update(loss):
+            break
     with torch.no_grad():
         _, rot = evaluate()
     keep = free[..., None] > 0                                            # (B, T, 1, 1, 1)

@@ -21,7 +21,8 @@ summed over the batch, so each grasp's optimisation is independent of the batch 
 - **support** (our addition, with a support): the summed depth of the body vertices near the
   support past a 3 mm margin (:mod:`goalgrasp.refine.support_term`).
 
-Adam, lr 5e-3, 200 iterations by default (every weight in :class:`GNetRefineConfig`). Only the
+Adam, lr 5e-3, at most 200 iterations by default, stopped early once the loss stops falling
+(:mod:`goalgrasp.refine.convergence`) (every weight in :class:`GNetRefineConfig`). Only the
 needed vertices are skinned (right-hand sample, head pair, soles). Objects may differ per
 grasp: pass one surface per grasp (each in its canonical frame) and the object poses.
 Conventions: world frame (or any frame shared by the poses and objects), meters, +z up.
@@ -39,6 +40,7 @@ from goalgrasp._checks import check_shape
 from goalgrasp.body import BodyModel
 from goalgrasp.features import head_direction, interaction_attention
 from goalgrasp.objects import ObjectSurface, PosedSurfaces, SDFGrid
+from goalgrasp.refine.convergence import Convergence
 from goalgrasp.refine.support_term import SupportDistance, support_candidates, support_penalty
 from goalgrasp.rotations import rot6d_to_rotmat, rotmat_to_6d
 
@@ -50,7 +52,13 @@ class GNetRefineConfig:
     """Weights and schedule of the GNet refinement."""
 
     iterations: int = 200
-    """Adam steps."""
+    """Adam steps (at most)."""
+    tolerance: float = 0.01
+    """Stop early once the mean loss of a window of ``window`` steps falls by less than this
+    share of the previous window's (:class:`~goalgrasp.refine.convergence.Convergence`; 0: run
+    every step)."""
+    window: int = 10
+    """Steps per convergence window (the loss is read on the host once per window)."""
     lr: float = 5e-3
     """Adam learning rate (6D entries and meters)."""
     offsets: float = 1.0
@@ -189,12 +197,15 @@ def refine_grasps(
                "penetration": cfg.penetration, "support": cfg.support}
     with torch.no_grad():
         before = {k: v.detach() for k, v in terms().items()}
+    stop = Convergence(cfg.window, cfg.tolerance, min_iterations=2 * cfg.window)
     for _ in range(cfg.iterations):
         t = terms()
         loss = sum(weights[k] * v.sum() for k, v in t.items())
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
+        if stop.update(loss):
+            break
     with torch.no_grad():
         after = {k: v.detach() for k, v in terms().items()}
         return GNetRefineResult(rotations=rot6d_to_rotmat(x6).detach(),

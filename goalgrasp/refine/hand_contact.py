@@ -19,6 +19,8 @@ import torch
 from goalgrasp.body import BodyModel
 from goalgrasp.body.limits import joint_limits
 from goalgrasp.objects import ObjectSurface, PosedSurfaces, SDFGrid
+from goalgrasp.refine.convergence import Convergence
+from goalgrasp.refine.partial_pose import PartialPose
 
 __all__ = ["FingerSettleConfig", "settle_fingers"]
 
@@ -27,7 +29,9 @@ __all__ = ["FingerSettleConfig", "settle_fingers"]
 class FingerSettleConfig:
     """Settings and weights of :func:`settle_fingers`."""
 
-    iterations: int = 60
+    iterations: int = 60         #: Adam steps, at most
+    tolerance: float = 0.01      #: stop once a window's mean loss falls by less than this share
+    window: int = 10             #: steps per convergence window (:mod:`.convergence`)
     lr: float = 0.01             #: Adam step, radians
     near: float = 0.015          #: hand vertices this close to the object (m) take part
     contact: float = 0.002       #: a touching finger's closest vertex stays this near (m)
@@ -96,15 +100,17 @@ def settle_fingers(
     mask = near[:, cols].to(dtype)
     delta = torch.zeros_like(angles0, requires_grad=True)
     opt = torch.optim.Adam([delta], lr=cfg.lr)
+    poser = PartialPose(body, sub, rotations, translation, joints)  # only the hand moves
 
     def pose(d):
         angles = angles0 + d
         rot = rotations.index_copy(1, joints, hand_limits.from_angles(angles))
         return rot, angles
 
+    stop = Convergence(cfg.window, cfg.tolerance, min_iterations=2 * cfg.window)
     for _ in range(cfg.iterations):
         rot, angles = pose(delta)
-        v = body.pose(sub, rot, translation).vertices
+        v = poser.vertices(rot)
         sd = posed.signed_distance(v)
         loss = cfg.penetration * (mask * torch.relu(-sd).square()).sum()
         for k, fc in enumerate(finger_cols):
@@ -117,5 +123,7 @@ def settle_fingers(
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
+        if stop.update(loss):
+            break
     with torch.no_grad():
         return pose(delta)[0]

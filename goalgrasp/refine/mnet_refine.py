@@ -44,6 +44,7 @@ import torch
 from goalgrasp._checks import check_shape
 from goalgrasp.body import BodyModel
 from goalgrasp.features import repeat_rest
+from goalgrasp.refine.convergence import Convergence
 from goalgrasp.refine.support_term import (
     SupportDistance,
     first_entry,
@@ -70,7 +71,13 @@ class MNetRefineConfig:
     max_path_frames: int = 45
     """Cap on the refined frames (a hand that is still far away goes faster)."""
     iterations: int = 150
-    """Adam steps."""
+    """Adam steps (at most)."""
+    tolerance: float = 0.01
+    """Stop early once the mean loss of a window of ``window`` steps falls by less than this
+    share of the previous window's (:class:`~goalgrasp.refine.convergence.Convergence`; 0: run
+    every step)."""
+    window: int = 10
+    """Steps per convergence window (the loss is read on the host once per window)."""
     lr: float = 5e-3
     """Adam learning rate (6D entries and meters)."""
     path: float = 10.0
@@ -256,12 +263,15 @@ def refine_motions(
         before = terms(x6, xt)["path"]
     if bool(active.any()):
         opt = torch.optim.Adam([x6, xt], lr=cfg.lr)
+        stop = Convergence(cfg.window, cfg.tolerance, min_iterations=2 * cfg.window)
         for _ in range(cfg.iterations):
             t = terms(x6, xt)
             loss = sum(factors[name] * (value * keep).sum() for name, value in t.items())
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
+            if stop.update(loss):
+                break
     with torch.no_grad():
         after = terms(x6, xt)["path"]
         new_r = torch.where(active[..., None, None, None], rot6d_to_rotmat(x6),
