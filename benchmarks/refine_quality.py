@@ -1,7 +1,7 @@
 """Quality and time of ``generate()`` on a fixed set of scenes, to compare refinement changes.
 
-    python benchmarks/refine_quality.py [--threads 1] [--seed 0] [--only 0,3] [--full-iterations]
-        [--json OUT]
+    python benchmarks/refine_quality.py [--threads 1] [--seed 0] [--only 0,3]
+        [--tolerance 0.01 [--full-iterations gnet,mnet]] [--json OUT]
     python benchmarks/refine_quality.py --compare BEFORE.json AFTER.json
 
 Twelve fixed scenes (:data:`SCENES`: built-in objects, starts 0.8-2.8 m from the object from
@@ -23,6 +23,7 @@ import math
 import os
 import statistics
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -77,10 +78,12 @@ def _cpu_timers() -> dict[str, float]:
     return spent
 
 
-def run_scenes(seed: int, only: list[int] | None = None, full_iterations: bool = False
-               ) -> list[dict[str, Any]]:
+def run_scenes(seed: int, only: list[int] | None = None, tolerance: float | None = None,
+               full_iterations: Sequence[str] = ()) -> list[dict[str, Any]]:
     """One row per scene (``only``: those indices): the scene, motion_metrics' figures,
-    generate()'s wall and CPU seconds, the refinements' CPU seconds (``cpu_*``)."""
+    generate()'s wall and CPU seconds, the refinements' CPU seconds (``cpu_*``).
+    ``tolerance``: the refinements' early-stopping tolerance (None: their defaults), except
+    in the ``full_iterations`` ones (gnet, settle, mnet, foot), which run every step."""
     from goalgrasp.body import create_body
     from goalgrasp.evaluate.motion_eval import motion_metrics
     from goalgrasp.goal_grasp import GoalGraspModel
@@ -90,15 +93,20 @@ def run_scenes(seed: int, only: list[int] | None = None, full_iterations: bool =
     body = create_body("anny")
     gnet, mnet = GoalGraspModel.load(body=body), MotionModel.load(None, body=body)
     configs: dict[str, Any] = {}
-    if full_iterations:  # every Adam step, no early stopping
+    if tolerance is not None:  # early stopping, but every Adam step in ``full_iterations``
         from goalgrasp.refine.foot_contact import FootPlantConfig
         from goalgrasp.refine.gnet_refine import GNetRefineConfig
         from goalgrasp.refine.hand_contact import FingerSettleConfig
         from goalgrasp.refine.mnet_refine import MNetRefineConfig
-        configs = {"gnet_refine_config": GNetRefineConfig(tolerance=0.0),
-                   "refine_config": MNetRefineConfig(tolerance=0.0),
-                   "plant_config": FootPlantConfig(tolerance=0.0)}
-        gnet.settle_config = FingerSettleConfig(tolerance=0.0)
+        kinds = {"gnet": ("gnet_refine_config", GNetRefineConfig),
+                 "mnet": ("refine_config", MNetRefineConfig),
+                 "foot": ("plant_config", FootPlantConfig)}
+        for stage in ("gnet", "settle", "mnet", "foot"):
+            tol = 0.0 if stage in full_iterations else tolerance
+            if stage == "settle":
+                gnet.settle_config = FingerSettleConfig(tolerance=tol)
+            else:
+                configs[kinds[stage][0]] = kinds[stage][1](tolerance=tol)
     spent = _cpu_timers()
     generate("mug", (0.0, 0.0, 0.75), start_position=(-1.0, 0.0), body=body, gnet=gnet,
              mnet=mnet, progress=False)  # warm-up
@@ -172,8 +180,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", type=int, default=None, help="torch threads")
     p.add_argument("--seed", type=int, default=0, help="GNet seed of scene 0 (+ index)")
     p.add_argument("--only", default=None, help="comma-separated scene indices (default all)")
-    p.add_argument("--full-iterations", action="store_true",
-                   help="no early stopping (every refinement runs its iteration cap)")
+    p.add_argument("--tolerance", type=float, default=None,
+                   help="early-stopping tolerance of the refinements (default: theirs, 0)")
+    p.add_argument("--full-iterations", default="",
+                   help="with --tolerance: these refinements run every step anyway "
+                        "(comma-separated from gnet, settle, mnet, foot)")
     p.add_argument("--json", type=Path, default=None, help="write every row here")
     p.add_argument("--compare", type=Path, nargs=2, default=None, metavar=("BEFORE", "AFTER"))
     args = p.parse_args(argv)
@@ -184,7 +195,8 @@ def main(argv: list[str] | None = None) -> int:
         torch.set_num_threads(args.threads)
     load = os.getloadavg()
     only = None if args.only is None else [int(x) for x in args.only.split(",")]
-    rows = run_scenes(args.seed, only, args.full_iterations)
+    full = [x for x in args.full_iterations.split(",") if x]
+    rows = run_scenes(args.seed, only, args.tolerance, full)
     print(f"load average before {load[0]:.2f}, after {os.getloadavg()[0]:.2f}; "
           f"{torch.get_num_threads()} torch threads; seed {args.seed}")
     print_rows(rows)

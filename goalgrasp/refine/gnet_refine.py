@@ -21,9 +21,9 @@ summed over the batch, so each grasp's optimisation is independent of the batch 
 - **support** (our addition, with a support): the summed depth of the body vertices near the
   support past a 3 mm margin (:mod:`goalgrasp.refine.support_term`).
 
-Adam, lr 5e-3, at most 200 iterations by default, stopped early once the loss stops falling
-(:mod:`goalgrasp.refine.convergence`) (every weight in :class:`GNetRefineConfig`). Only the
-needed vertices are skinned (right-hand sample, head pair, soles). Objects may differ per
+Adam, lr 5e-3, 200 iterations by default (fewer with ``tolerance``: it stops once the loss
+stops falling, :mod:`goalgrasp.refine.convergence`; every weight in :class:`GNetRefineConfig`).
+Only the needed vertices are skinned (right-hand sample, head pair, soles). Objects may differ per
 grasp: pass one surface per grasp (each in its canonical frame) and the object poses.
 Conventions: world frame (or any frame shared by the poses and objects), meters, +z up.
 """
@@ -53,10 +53,11 @@ class GNetRefineConfig:
 
     iterations: int = 200
     """Adam steps (at most)."""
-    tolerance: float = 0.01
+    tolerance: float = 0.0
     """Stop early once the mean loss of a window of ``window`` steps falls by less than this
-    share of the previous window's (:class:`~goalgrasp.refine.convergence.Convergence`; 0: run
-    every step)."""
+    share of the previous window's (:class:`~goalgrasp.refine.convergence.Convergence`; 0, the
+    default: run every step; 0.01 halved the GNet refinement's time but raised the median foot
+    sliding of ``benchmarks/refine_quality.py``'s scenes from 4 % to 11 %)."""
     window: int = 10
     """Steps per convergence window (the loss is read on the host once per window)."""
     lr: float = 5e-3
