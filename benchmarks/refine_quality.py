@@ -181,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0, help="GNet seed of scene 0 (+ index)")
     p.add_argument("--only", default=None, help="comma-separated scene indices (default all)")
     p.add_argument("--tolerance", type=float, default=None,
-                   help="early-stopping tolerance of the refinements (default: theirs, 0)")
+                   help="early-stopping tolerance of the refinements (default: theirs)")
     p.add_argument("--full-iterations", default="",
                    help="with --tolerance: these refinements run every step anyway "
                         "(comma-separated from gnet, settle, mnet, foot)")

@@ -38,7 +38,7 @@ class FootPlantConfig:
     speed: float = 1.0         #: ... and whose sole centre moves slower than this (m/s) stands
     min_frames: int = 4        #: shorter contact runs are ignored
     iterations: int = 150      #: Adam steps, at most
-    tolerance: float = 0.0     #: stop once a window's mean loss falls less than this (0: off)
+    tolerance: float = 0.01    #: stop once a window's mean loss falls less than this (0: off)
     window: int = 10           #: steps per convergence window (:mod:`.convergence`)
     lr: float = 0.02
     feet: float = 2e4          #: per m^2 of pinned sole vertex error

@@ -30,7 +30,7 @@ class FingerSettleConfig:
     """Settings and weights of :func:`settle_fingers`."""
 
     iterations: int = 60         #: Adam steps, at most
-    tolerance: float = 0.0       #: stop once a window's mean loss falls less than this (0: off)
+    tolerance: float = 0.01      #: stop once a window's mean loss falls less than this (0: off)
     window: int = 10             #: steps per convergence window (:mod:`.convergence`)
     lr: float = 0.01             #: Adam step, radians
     near: float = 0.015          #: hand vertices this close to the object (m) take part

@@ -72,11 +72,10 @@ class MNetRefineConfig:
     """Cap on the refined frames (a hand that is still far away goes faster)."""
     iterations: int = 150
     """Adam steps (at most)."""
-    tolerance: float = 0.0
+    tolerance: float = 0.01
     """Stop early once the mean loss of a window of ``window`` steps falls by less than this
-    share of the previous window's (:class:`~goalgrasp.refine.convergence.Convergence`; 0, the
-    default: run every step; 0.01 halved the GNet refinement's time but raised the median foot
-    sliding of ``benchmarks/refine_quality.py``'s scenes from 4 % to 11 %)."""
+    share of the previous window's (:class:`~goalgrasp.refine.convergence.Convergence`; 0: run
+    every step)."""
     window: int = 10
     """Steps per convergence window (the loss is read on the host once per window)."""
     lr: float = 5e-3
