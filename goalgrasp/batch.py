@@ -72,6 +72,17 @@ def check_formats(formats: str | Sequence[str], body: str = "anny") -> list[str]
     return found
 
 
+def cli_bodies(name: str, smplx_model: str | os.PathLike[str] | None, device: Any
+               ) -> tuple[Any, Any]:
+    """(the exporters' body on the CPU, the body ``generate`` runs with on ``device``) of
+    backend ``name`` (the same object on the CPU; the exporters read its buffers as arrays)."""
+    from goalgrasp.body import create_body
+
+    options = {"model_path": smplx_model} if name == "smplx" else {}
+    body = create_body(name, **options)
+    return body, body if device.type == "cpu" else create_body(name, **options).to(device)
+
+
 def write_motions(folder: Path, motions: list, formats: Sequence[str], body,
                   progress: bool = False) -> list[str]:
     """Write each motion in each format into ``folder`` (``motion.*`` for one motion,
@@ -190,15 +201,17 @@ _state: dict[str, Any] = {}
 
 
 def _init_worker(out: str, body: str, smplx_model: str | None, gnet: str | None,
-                 mnet: str | None, options: dict) -> None:
+                 mnet: str | None, options: dict, device: str = "cpu") -> None:
     import torch
 
-    from goalgrasp.model_cache import cached_models
+    from goalgrasp.model_cache import cached_body, cached_models
 
     torch.set_num_threads(1)  # one core per worker, and the same arithmetic everywhere
     extra = {"model_path": smplx_model} if body == "smplx" else {}
-    models = cached_models(body, gnet, mnet, **extra)
-    _state.update(out=Path(out), models=models, options=options, objects={})
+    models = cached_models(body, gnet, mnet, device=device, **extra)
+    # The exporters read the body's buffers on the host: they get a CPU twin.
+    writer = models[2] if models[2].device.type == "cpu" else cached_body(body, "cpu", **extra)
+    _state.update(out=Path(out), models=models, writer=writer, options=options, objects={})
 
 
 def _run_scene(item: dict) -> dict:
@@ -225,7 +238,7 @@ def _run_scene(item: dict) -> dict:
                            seed=s["seed"], body=body, gnet=gnet, mnet=mnet, progress=False,
                            support=s["support"], hand=s["hand"], **_state["options"])
         stages = [m.meta.pop("stage_seconds", {}) for m in motions]
-        files = write_motions(stage, motions, s["formats"], body)
+        files = write_motions(stage, motions, s["formats"], _state["writer"])
         with atomic_path(stage / "scene.json") as tmp:
             tmp.write_text(json.dumps({"line": item["line"], "key": item["key"], "scene": s,
                                        "frames": [m.num_frames for m in motions]},
@@ -329,6 +342,7 @@ def generate_batch(
     retry_failed: bool = False,
     progress: bool = True,
     options: dict[str, Any] | None = None,
+    device: str = "cpu",
 ) -> dict[str, Any]:
     """Generate (or resume) the motions of every scene into ``out`` (module doc).
 
@@ -341,6 +355,8 @@ def generate_batch(
         retry_failed: run again the scenes the index lists as failed.
         options: more keyword arguments of :func:`goalgrasp.pipeline.generate` (stage
             settings such as ``refine`` or ``rollout_config``), the same for every scene.
+        device: where each worker generates: ``"cpu"``, ``"cuda"`` or ``"auto"``
+            (:func:`goalgrasp._device.resolve_device`).
     Returns:
         ``{"scenes", "ok", "failed" (line numbers), "skipped", "new", "seconds", "index"}``.
     Raises:
@@ -349,7 +365,10 @@ def generate_batch(
     """
     from tqdm import tqdm
 
+    from goalgrasp._device import resolve_device
+
     check_backend(workers, ray)
+    resolve_device(device)  # no GPU for "cuda": the one-line error before any file
     good, bad = read_scenes(scenes, defaults, body)
     out = Path(out)
     try:
@@ -371,7 +390,7 @@ def generate_batch(
                desc="scenes", unit="scene", disable=not progress)
     args = (str(out), body, None if smplx_model is None else str(smplx_model),
             None if gnet is None else str(gnet), None if mnet is None else str(mnet),
-            dict(options or {}))
+            dict(options or {}), str(device))
     import torch
 
     threads = torch.get_num_threads()
@@ -403,7 +422,8 @@ def run_batch_command(args: Any) -> int:
                                                             for k in SCENE_KEYS},
                             body=args.body, smplx_model=args.smplx_model, gnet=args.gnet,
                             mnet=args.mnet, workers=args.workers, ray=args.ray,
-                            retry_failed=args.retry_failed, progress=not args.quiet)
+                            retry_failed=args.retry_failed, progress=not args.quiet,
+                            device=args.device)
     failed = report["failed"]
     sys.stdout.write(f"{report['ok']} of {report['scenes']} scenes written to {args.out} "
                      f"({report['new']} this run"

@@ -23,6 +23,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from goalgrasp._atomic import staging as _staging
+from goalgrasp._device import add_device_argument
 
 __all__ = ["main"]
 
@@ -102,6 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--out", type=Path, required=True, help="output folder (resumes if present)")
     g.add_argument("--seed", type=int, default=0)
     _add_parallel(g, max(1, os.cpu_count() or 1))
+    add_device_argument(g)
     g.add_argument("--per-scene", type=int, default=6,
                    help="grasps kept per scene (different hand grasps, most natural first)")
     g.add_argument("--scenes-per-batch", type=int, default=8,
@@ -115,6 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--seed", type=int, default=0)
     _add_parallel(m, max(1, os.cpu_count() or 1))
     m.add_argument("--gso-dir", default=None, help="GSO folder for gso: objects")
+    add_device_argument(m)
     _add_common(m)
     k = corpus.add_parser("make", help="grasps, then sequences: the whole corpus in one go")
     k.add_argument("--objects", default="builtin",
@@ -123,6 +126,7 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--out", type=Path, required=True, help="output folder (resumes if present)")
     k.add_argument("--seed", type=int, default=0)
     _add_parallel(k, max(1, os.cpu_count() or 1))
+    add_device_argument(k)
     _add_common(k)
     for corpus_cmd in (m, k):
         corpus_cmd.add_argument("--validation-share", type=float, default=0.1,
@@ -188,6 +192,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "keys take the flags): one folder per scene, index.jsonl, resumable")
     p.add_argument("--retry-failed", action="store_true", help="--batch: rerun failed scenes")
     _add_parallel(p)
+    add_device_argument(p)
     _add_support(p)
     _add_hand(p)
     _add_common(p)
@@ -202,6 +207,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, type=Path, help="output folder")
     _add_support(p)
     _add_hand(p)
+    add_device_argument(p)
     _add_common(p)
 
     p = sub.add_parser("pose", help="write the default body standing before a placed object")
@@ -307,10 +313,11 @@ def _cmd_pose(args: argparse.Namespace) -> None:
 def _cmd_generate(args: argparse.Namespace) -> int | None:
     import numpy as np
 
-    from goalgrasp.batch import check_formats, write_motions
-    from goalgrasp.body import create_body
+    from goalgrasp._device import resolve_device
+    from goalgrasp.batch import check_formats, cli_bodies, write_motions
     from goalgrasp.pipeline import generate
 
+    dev = resolve_device(args.device)  # no GPU for cuda: one line, nothing written
     if args.batch is not None:
         from goalgrasp.batch import run_batch_command
 
@@ -326,12 +333,11 @@ def _cmd_generate(args: argparse.Namespace) -> int | None:
     obj_position = np.asarray(args.object_position or (0.6, 0.0, 0.8), dtype=np.float64)
     start = args.start_position or _default_start(obj_position)
     heading = None if args.start_yaw is None else math.radians(args.start_yaw)
-    body = (create_body("smplx", model_path=args.smplx_model) if args.body == "smplx"
-            else create_body("anny"))
+    body, runner = cli_bodies(args.body, args.smplx_model, dev)
     motions = generate(obj, obj_position, math.radians(args.object_yaw), start_position=start,
-                       start_heading=heading, samples=args.samples, seed=args.seed, body=body,
+                       start_heading=heading, samples=args.samples, seed=args.seed, body=runner,
                        gnet=args.gnet, mnet=args.mnet, progress=not args.quiet,
-                       support=args.support, hand=args.hand)
+                       support=args.support, hand=args.hand, device=dev)
     with _staging(args.out) as stage:
         write_motions(stage, motions, formats, body, progress=not args.quiet)
     frames = ", ".join(str(m.num_frames) for m in motions)
@@ -342,11 +348,13 @@ def _cmd_generate(args: argparse.Namespace) -> int | None:
 def _cmd_grasp(args: argparse.Namespace) -> None:
     import numpy as np
 
+    from goalgrasp._device import resolve_device
     from goalgrasp.export import write_glb
     from goalgrasp.goal_grasp import GoalGraspModel
     from goalgrasp.motion import save_motion
     from goalgrasp.pipeline import grasp
 
+    dev = resolve_device(args.device)  # no GPU for cuda: one line, nothing written
     if args.samples < 1:
         raise ValueError(f"--samples must be at least 1, got {args.samples}")
     obj = _load_cli_object(args.object, args.object_units)
@@ -354,13 +362,14 @@ def _cmd_grasp(args: argparse.Namespace) -> None:
     start = args.start_position or _default_start(obj_position)
     motions = grasp(obj, obj_position, math.radians(args.object_yaw), start_position=start,
                     samples=args.samples, seed=args.seed, refine=not args.no_refine,
-                    gnet=(model := GoalGraspModel.load(args.weights)), support=args.support,
-                    hand=args.hand)
+                    gnet=(model := GoalGraspModel.load(args.weights, device=dev)),
+                    support=args.support, hand=args.hand, device=dev)
+    writer = model.body if dev.type == "cpu" else GoalGraspModel.load(args.weights).body
     with _staging(args.out) as stage:
         for i, motion in enumerate(motions):
             name = "grasp" if len(motions) == 1 else f"grasp_{i:03d}"
             save_motion(stage / f"{name}.npz", motion)
-            write_glb(stage / f"{name}.glb", motion, model.body)
+            write_glb(stage / f"{name}.glb", motion, writer)
     sys.stdout.write(f"wrote {len(motions)} goal grasp(s) to {args.out} (.npz in the motion "
                      "format, one frame; .glb to view)\n")
 
@@ -442,14 +451,15 @@ def _cmd_corpus(args: argparse.Namespace) -> None:
             # About 3 grasps per scene; each grasp serves a few starts.
             scenes = max(8, -(-args.n // 4))
             grasps = args.out / "grasps"
-            run_grasp_corpus(args.objects, scenes, grasps, seed=args.seed,
+            run_grasp_corpus(args.objects, scenes, grasps, seed=args.seed, device=args.device,
                              workers=args.workers, progress=not args.quiet, ray=args.ray)
             gso = str(args.objects) if (Path(args.objects) / "index.json").exists() else None
         report = run_motion_corpus(grasps, args.n, args.out / "sequences"
                                    if args.corpus_command == "make" else args.out,
                                    seed=args.seed, workers=args.workers, ray=args.ray,
                                    progress=not args.quiet, gso_dir=gso,
-                                   validation_share=args.validation_share)
+                                   validation_share=args.validation_share,
+                                   device=args.device)
         rate = report["this_run"]["sequences_per_hour"]
         sys.stdout.write(f"{report['passed']} of {report['sequences']} sequences passed the gate"
                          f" ({100 * report['pass_rate']:.1f} %"
@@ -460,7 +470,7 @@ def _cmd_corpus(args: argparse.Namespace) -> None:
     report = run_grasp_corpus(args.objects, args.n, args.out, seed=args.seed,
                               workers=args.workers, per_scene=args.per_scene,
                               scenes_per_batch=args.scenes_per_batch,
-                              progress=not args.quiet, ray=args.ray)
+                              progress=not args.quiet, ray=args.ray, device=args.device)
     rate = report["this_run"]["grasps_per_second"]
     sys.stdout.write(
         f"{report['accepted']} grasps from {report['scenes']} scenes "

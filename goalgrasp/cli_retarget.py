@@ -108,7 +108,8 @@ def run_generate_smplx(args: argparse.Namespace, formats: list[str]) -> None:
     motions = generate_smplx(obj, position, math.radians(args.object_yaw), betas, body=body,
                              gender=gender, start_position=start, start_heading=heading,
                              samples=args.samples, seed=args.seed, progress=not args.quiet,
-                             support=args.support, hand=args.hand)
+                             support=args.support, hand=args.hand,
+                             device=getattr(args, "device", None))
     with staging(args.out) as stage:
         for i, motion in enumerate(motions):
             stem = "motion" if len(motions) == 1 else f"motion_{i:03d}"

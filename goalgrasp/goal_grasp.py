@@ -142,9 +142,9 @@ class GoalGraspModel:
         """Cached (surface, BPS surface samples (N, 3), centre (3,)) in the canonical frame."""
         key = _mesh_key(obj)
         if key not in self._objects:
-            pts = torch.as_tensor(sample_surface(obj, self.bps_surface_samples, seed=0)[0])
-            self._objects[key] = (ObjectSurface.from_object(obj).to(self.device),
-                                  pts.to(self.device),
+            pts = torch.as_tensor(sample_surface(obj, self.bps_surface_samples, seed=0)[0],
+                                  device=self.device)
+            self._objects[key] = (ObjectSurface.from_object(obj).to(self.device), pts,
                                   torch.as_tensor(object_centre_local(obj), dtype=torch.float32,
                                                   device=self.device))
         return self._objects[key]
@@ -227,6 +227,7 @@ class GoalGraspModel:
         pts = samples @ sel[:, :3, :3].transpose(1, 2) + sel[:, None, :3, 3]
         unique = self.bps.encode_distances(pts, centre_f[rows])
         bps = unique[torch.tensor([rows.index(first[k]) for k in keys], device=unique.device)]
+        # Drawn on the CPU generator on every device: a seed gives the same draws everywhere.
         z = torch.randn(len(objects), self.net.config.latent_dim, generator=generator)
         return self.net.decode(z.to(self.device), shape, centre_f, bps)
 

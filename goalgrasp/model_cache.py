@@ -18,6 +18,9 @@ from collections import OrderedDict
 from pathlib import Path
 from typing import Any
 
+import torch
+
+from goalgrasp._device import resolve_device
 from goalgrasp.body import BodyModel, create_body
 from goalgrasp.goal_grasp import DEFAULT_WEIGHTS, GoalGraspModel
 from goalgrasp.rollout import DEFAULT_MNET_WEIGHTS, MotionModel
@@ -51,9 +54,12 @@ def _file_key(path: str | os.PathLike[str] | None, default: Path) -> tuple:
     return (str(file.resolve()), stat.st_size, stat.st_mtime_ns)
 
 
-def cached_body(name: str = "anny", device: str = "cpu", **options: Any) -> BodyModel:
-    """:func:`goalgrasp.body.create_body` ``(name, **options)`` on ``device``, built once per
-    process (float32). Options must be hashable (``model_path`` as a str or Path)."""
+def cached_body(name: str = "anny", device: str | torch.device = "cpu", **options: Any
+                ) -> BodyModel:
+    """:func:`goalgrasp.body.create_body` ``(name, **options)`` on ``device`` (``"cpu"``,
+    ``"cuda"``, ``"auto"``: :func:`goalgrasp._device.resolve_device`), built once per process
+    and device (float32). Options must be hashable (``model_path`` as a str or Path)."""
+    device = resolve_device(device)
     key = (name, str(device), tuple(sorted((k, str(v)) for k, v in options.items())))
     with _lock:
         if key in _bodies:
@@ -68,16 +74,18 @@ def cached_models(
     body: str = "anny",
     gnet: str | os.PathLike[str] | None = None,
     mnet: str | os.PathLike[str] | None = None,
-    device: str = "cpu",
+    device: str | torch.device = "cpu",
     **body_options: Any,
 ) -> tuple[GoalGraspModel, MotionModel, BodyModel]:
     """GNet and MNet from their weights (None: the shipped ones) on the body of backend
-    ``body``, each loaded once per process; returns ``(gnet, mnet, body)``.
+    ``body``, each loaded once per process and device (``cuda`` and ``cuda:0`` are one entry
+    on a one-GPU machine); returns ``(gnet, mnet, body)``, all on ``device``.
 
     Raises:
         FileNotFoundError / ValueError: as :meth:`GoalGraspModel.load` and
             :meth:`MotionModel.load` (nothing is cached then).
     """
+    device = resolve_device(device)
     model = cached_body(body, device, **body_options)
     key = (body, str(device), tuple(sorted((k, str(v)) for k, v in body_options.items())),
            _file_key(gnet, DEFAULT_WEIGHTS), _file_key(mnet, DEFAULT_MNET_WEIGHTS))

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from goalgrasp._device import resolve_device
 from goalgrasp.body import BodyModel, create_body, standing_pose
 from goalgrasp.body.mirror import Reflection, check_mirror_shape, mirror_pose
 from goalgrasp.features import goal_context
@@ -102,14 +103,14 @@ def resolve_start(
         start_heading: radians.
         start_pose: ``(rotations (J, 3, 3), translation (3,))`` world frame.
     Returns:
-        rotations (J, 3, 3) and translation (3,), float32.
+        rotations (J, 3, 3) and translation (3,), float32, on the body's device.
     """
     if start_pose is not None:
         if start_position is not None or start_heading is not None:
             raise ValueError("pass start_pose or start_position/start_heading, not both (the "
                              "pose already says where the body stands and faces).")
-        rot = torch.as_tensor(start_pose[0], dtype=torch.float32)
-        trans = torch.as_tensor(start_pose[1], dtype=torch.float32)
+        rot = torch.as_tensor(start_pose[0], dtype=torch.float32, device=body.device)
+        trans = torch.as_tensor(start_pose[1], dtype=torch.float32, device=body.device)
         if tuple(rot.shape) != (body.num_joints, 3, 3) or tuple(trans.shape) != (3,):
             raise ValueError(f"start_pose must be (rotations ({body.num_joints}, 3, 3), "
                              f"translation (3,)), got {tuple(rot.shape)} and "
@@ -137,28 +138,45 @@ def resolve_start(
                              "start_position away from it.")
         start_heading = math.atan2(to_object[1], to_object[0])
     with torch.no_grad():
-        rot, trans = standing_pose(body, shape.to(body.dtype),
-                                   torch.as_tensor(xy[None], dtype=body.dtype),
-                                   torch.tensor([float(start_heading)], dtype=body.dtype))
+        rot, trans = standing_pose(body, shape.to(body.device, body.dtype),
+                                   torch.as_tensor(xy[None], dtype=body.dtype, device=body.device),
+                                   torch.tensor([float(start_heading)], dtype=body.dtype,
+                                                device=body.device))
     return rot[0].float(), trans[0].float()
 
 
-def _models(body, gnet, mnet) -> tuple[GoalGraspModel, MotionModel, BodyModel]:
+def _given_device(body, gnet, mnet, device) -> torch.device:
+    """The device to run on: ``device`` resolved, else that of the models given as objects
+    (else the CPU); models given on another device than ``device`` are refused."""
+    given = [(name, m.device) for name, m in (("body", body), ("gnet", gnet), ("mnet", mnet))
+             if isinstance(m, BodyModel | GoalGraspModel | MotionModel)]
+    dev = resolve_device(device) if device is not None else (
+        given[0][1] if given else torch.device("cpu"))
+    for name, where in given:
+        if where.type != dev.type or (dev.index is not None and where.index != dev.index):
+            raise ValueError(f"{name} is on {where}, not on device {dev}; move it there "
+                             f"(or load it with device=...) or pass device='{where}'")
+    return dev
+
+
+def _models(body, gnet, mnet, device=None) -> tuple[GoalGraspModel, MotionModel, BodyModel]:
+    dev = _given_device(body, gnet, mnet, device)
     if isinstance(body, str) and not isinstance(gnet, GoalGraspModel) and (
             not isinstance(mnet, MotionModel)):
-        return cached_models(body, gnet, mnet)  # loaded once per process
+        return cached_models(body, gnet, mnet, device=str(dev))  # loaded once per process
     if isinstance(body, str):
         given = gnet.body if isinstance(gnet, GoalGraspModel) else (
             mnet.body if isinstance(mnet, MotionModel) else None)
-        body_model = given if given is not None and given.name == body else create_body(body)
+        body_model = (given if given is not None and given.name == body
+                      else create_body(body).to(dev))
     elif isinstance(body, BodyModel):
         body_model = body
     else:
         raise TypeError(f"body must be a backend name or a BodyModel, got {type(body).__name__}.")
     if not isinstance(gnet, GoalGraspModel):
-        gnet = GoalGraspModel.load(gnet, body=body_model)
+        gnet = GoalGraspModel.load(gnet, body=body_model, device=dev)
     if not isinstance(mnet, MotionModel):
-        mnet = MotionModel.load(mnet, body=body_model)
+        mnet = MotionModel.load(mnet, body=body_model, device=dev)
     for name, model in (("gnet", gnet), ("mnet", mnet)):
         if model.body.name != body_model.name:
             raise ValueError(f"{name} was trained for body {model.body.name!r}, not "
@@ -189,6 +207,7 @@ def generate(
     plant_config: FootPlantConfig | None = None,
     support: Support | str | Path | None = "table",
     hand: str = "right",
+    device: str | torch.device | None = None,
 ) -> list[Motion]:
     """Generate ``samples`` motions of a body walking up to an object and grasping it.
 
@@ -224,6 +243,9 @@ def generate(
             right-hand motion of the scene mirrored across the start's sagittal plane,
             mirrored back: :mod:`goalgrasp.hands`, ``docs/hands.md``) or ``"auto"`` (chosen
             from the scene by :func:`goalgrasp.hands.choose_hand`).
+        device: where every stage runs: ``"cpu"``, ``"cuda"``, ``"auto"`` (CUDA when there is
+            a GPU; :func:`goalgrasp._device.resolve_device`) or a ``torch.device``; None: the
+            device of the models given as objects, else the CPU. The motions hold CPU arrays.
     Returns:
         ``samples`` :class:`~goalgrasp.motion.Motion` objects (30 fps, world frame); each
         ``meta`` holds the seed, the sample index, whether the roll-out reached the grasp
@@ -236,6 +258,8 @@ def generate(
     mode = check_hand(hand)
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
         raise ValueError(f"samples must be a positive int, got {samples!r}.")
+    if device is not None:
+        resolve_device(device)  # no GPU for "cuda": the one-line error before any work
     from goalgrasp.retarget.generate import generate_smplx, uses_retargeting
 
     if uses_retargeting(body, gnet, mnet):  # SMPL-X on the shipped Anny networks (issue 18)
@@ -244,11 +268,12 @@ def generate(
                               start_pose=start_pose, samples=samples, seed=seed, refine=refine,
                               progress=progress, plant=plant, rollout_config=rollout_config,
                               refine_config=refine_config, gnet_refine_config=gnet_refine_config,
-                              plant_config=plant_config, support=support, hand=hand)
+                              plant_config=plant_config, support=support, hand=hand,
+                              device=device)
     options = dict(samples=samples, seed=seed, refine=refine, progress=progress, plant=plant,
                    rollout_config=rollout_config, refine_config=refine_config,
                    gnet_refine_config=gnet_refine_config, plant_config=plant_config)
-    gnet, mnet, body_model = _models(body, gnet, mnet)
+    gnet, mnet, body_model = _models(body, gnet, mnet, device)
     models = dict(body=body_model, gnet=gnet, mnet=mnet)
     choice = HandChoice(mode, mode, "given")
     if mode == "right":
@@ -265,7 +290,7 @@ def generate(
         heading = (float(start_heading) if start_heading is not None
                    else float(heading_angle(start_r[0].double())))
         if mode == "auto":
-            choice = choose_hand(placed, start_t[:2].numpy(), heading)
+            choice = choose_hand(placed, start_t[:2].cpu().numpy(), heading)
         if choice.hand == "right":
             motions = _generate(obj, object_position, object_yaw, shp[0], None, None,
                                 (start_r, start_t), support=support, **models, **options)
@@ -292,8 +317,8 @@ def _generate_left(obj, placed, object_position, object_yaw, shp, start, heading
     """Left-hand motions: the right-hand motions of the mirrored scene, mirrored back."""
     body = models["body"]
     check_mirror_shape(body, shp)
-    reflection = Reflection.sagittal(start[1][:2].numpy(), heading)
-    sup = make_support(support, placed, start[1][:2].numpy())
+    reflection = Reflection.sagittal(start[1][:2].cpu().numpy(), heading)
+    sup = make_support(support, placed, start[1][:2].cpu().numpy())
     position, yaw = mirror_placement(reflection, object_position, object_yaw)
     dtype = body.dtype
     rot, trans = mirror_pose(body, start[0][None].to(dtype), start[1][None].to(dtype),
@@ -387,6 +412,7 @@ def grasp(
     gnet: GoalGraspModel | str | Path | None = None,
     support: Support | str | Path | None = "table",
     hand: str = "right",
+    device: str | torch.device | None = None,
 ) -> list[Motion]:
     """``samples`` GNet goal grasps of a placed object, each a one-frame
     :class:`~goalgrasp.motion.Motion` carrying the support (the ``goalgrasp grasp`` command).
@@ -399,13 +425,16 @@ def grasp(
         hand: ``"right"``, ``"left"`` or ``"auto"`` as :func:`generate` (the start faces the
             object, so ``"auto"`` looks at the handle only); the mirror plane is the vertical
             plane through the start and the object's centre.
+        device: where GNet and its refinement run (as :func:`generate`; None: ``gnet``'s
+            device when it is a model, else the CPU).
     Raises:
         ValueError: an object wider than a hand, a bad support (one line).
     """
     mode = check_hand(hand)
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
         raise ValueError(f"samples must be a positive int, got {samples!r}.")
-    model = gnet if isinstance(gnet, GoalGraspModel) else GoalGraspModel.load(gnet)
+    dev = _given_device(None, gnet, None, device)
+    model = gnet if isinstance(gnet, GoalGraspModel) else GoalGraspModel.load(gnet, device=dev)
     obj = _object(object)
     check_graspable(obj, model.body, model.body.default_shape())
     placed = place_object(obj, object_position, object_yaw)

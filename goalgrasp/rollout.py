@@ -221,13 +221,14 @@ def rollout(
     ahead = torch.arange(1, frames + 1, device=dev)
     bar = tqdm(total=math.ceil((cap - 1) / frames), desc="MNet roll-out", unit="step",
                disable=not progress, leave=False)
+    feet = tuple(f.to(dev) for f in model.feet)
+    # The stop test: one host read of ``active`` a step (and the active rows' indices).
     while bool(active.any()):
         idx = torch.nonzero(active).reshape(-1)
         now = lengths[idx] - 1
         rows = idx[:, None]
         hist = (now[:, None] + back).clamp_min(0)
         past = hist[:, 1:]
-        feet = tuple(f.to(dev) for f in model.feet)
         inputs, R, _ = window_inputs(rot[rows, past], trans[rows, past],
                                      verts[idx, (now - 1).clamp_min(0)], verts[idx, now],
                                      shape[idx], goal.index(idx), hand, feats,

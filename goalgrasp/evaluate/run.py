@@ -32,6 +32,7 @@ from typing import Any
 
 from tqdm import tqdm
 
+from goalgrasp._device import add_device_argument, resolve_device
 from goalgrasp.evaluate.references import measure_reference, reference_jobs
 from goalgrasp.evaluate.report import (
     GENERATED,
@@ -124,6 +125,8 @@ class EvaluateConfig:
     ray: str | None = None
     """A Ray cluster running the scenarios instead (``auto``, ``local`` or an address;
     :func:`goalgrasp.parallel.run_tasks`); ``out`` must be on a file system its nodes share."""
+    device: str = "cpu"
+    """Where generation runs: ``cpu``, ``cuda`` or ``auto`` (the metrics run on the CPU)."""
 
     def scenario_config(self) -> ScenarioConfig:
         return ScenarioConfig.from_edges(self.distances, heights=tuple(self.heights),
@@ -165,6 +168,8 @@ def _fingerprint(cfg: EvaluateConfig) -> str:
            "support": cfg.support}
     if cfg.hand != "right":  # right-hand runs keep the fingerprints they had
         key["hand"] = cfg.hand
+    if resolve_device(cfg.device).type != "cpu":  # GPU arithmetic: other rows; CPU runs as before
+        key["device"] = resolve_device(cfg.device).type
     return hashlib.sha1(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -208,9 +213,11 @@ class _Generator:
         from goalgrasp.rollout import MotionModel
 
         self.cfg, self.objects = cfg, objects
-        self.gnet = GoalGraspModel.load(cfg.gnet)
-        self.mnet = MotionModel.load(cfg.mnet, body=self.gnet.body)
-        self.body = self.gnet.body
+        dev = resolve_device(cfg.device)
+        self.gnet = GoalGraspModel.load(cfg.gnet, device=dev)
+        self.mnet = MotionModel.load(cfg.mnet, body=self.gnet.body, device=dev)
+        # The metrics and pictures read the motions' arrays with a CPU body.
+        self.body = self.gnet.body if dev.type == "cpu" else GoalGraspModel.load(cfg.gnet).body
 
     def __call__(self, sc: Scenario) -> list[dict[str, Any]]:
         from goalgrasp.evaluate.report import grasp_thumbnail
@@ -224,7 +231,8 @@ class _Generator:
         motions = generate(self.objects[sc.object_key].mesh, sc.object_position, sc.object_yaw,
                            shape=sc.shape, start_position=sc.start_position,
                            start_heading=sc.start_heading, samples=cfg.samples, seed=sc.seed,
-                           body=self.body, gnet=self.gnet, mnet=self.mnet, refine=cfg.refine,
+                           body=self.gnet.body, gnet=self.gnet, mnet=self.mnet,
+                           refine=cfg.refine,
                            progress=False, support=cfg.support, hand=cfg.hand)
         per_motion = (time.perf_counter() - clock) / len(motions)
         rows = []
@@ -296,6 +304,7 @@ def run_evaluation(cfg: EvaluateConfig) -> dict[str, Any]:
     if isinstance(cfg.samples, bool) or cfg.samples < 1:
         raise ValueError(f"--samples must be at least 1, got {cfg.samples}")
     check_backend(cfg.workers, cfg.ray)
+    resolve_device(cfg.device)  # no GPU for "cuda": the one-line error before any file
     if cfg.max_reference is not None and cfg.max_reference < 1:
         raise ValueError(f"--max-reference must be at least 1, got {cfg.max_reference}")
     started = time.perf_counter()
@@ -431,6 +440,7 @@ def add_evaluate_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="run the scenarios on a Ray cluster instead (docs/cluster.md)")
     p.add_argument("--threads", type=int, default=None,
                    help="torch CPU threads (default: torch's; 1 is fastest on a busy machine)")
+    add_device_argument(p)
     p.add_argument("--quiet", action="store_true", help="print errors only")
     p.add_argument("--verbose", action="store_true", help="print progress details")
     return p
@@ -457,7 +467,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
         refine=not args.no_refine, support=args.support, hand=args.hand,
         gso_dir=args.gso_dir, smplx_model=args.smplx_model,
         grid_max=args.grid_max, save_motions=args.save_motions, restart=args.restart,
-        progress=not args.quiet, workers=args.workers, ray=args.ray)
+        progress=not args.quiet, workers=args.workers, ray=args.ray, device=args.device)
     res = run_evaluation(cfg)
     gen = res["summaries"]["generated"]
     parts = []

@@ -99,7 +99,8 @@ class PosedSurfaces:
         for i, s in enumerate(surfaces):
             groups.setdefault(id(s), []).append(i)
         # (backend, (n,) item indices) per distinct backend, in order of first appearance.
-        self._groups = [(surfaces[rows[0]], torch.tensor(rows)) for rows in groups.values()]
+        self._groups = [(surfaces[rows[0]], torch.tensor(rows, device=poses.device))
+                        for rows in groups.values()]
 
     def __len__(self) -> int:
         return len(self.surfaces)

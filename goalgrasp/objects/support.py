@@ -81,6 +81,7 @@ class Support:
     box_yaw: float = 0.0
     source: str = ""
     _surface: ObjectSurface | None = field(default=None, repr=False)
+    _box: dict = field(default_factory=dict, repr=False)  # (device, dtype) -> box tensors
 
     @property
     def empty(self) -> bool:
@@ -99,17 +100,27 @@ class Support:
             return torch.full(points.shape[:-1], math.inf, dtype=points.dtype,
                               device=points.device)
         if self.box_centre is not None:
-            c, s = math.cos(self.box_yaw), math.sin(self.box_yaw)
-            axes = torch.tensor([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]],
-                                dtype=points.dtype, device=points.device)
-            centre = torch.as_tensor(self.box_centre, dtype=points.dtype, device=points.device)
-            size = torch.as_tensor(self.box_size, dtype=points.dtype, device=points.device)
+            axes, centre, size = self._box_tensors(points.device, points.dtype)
             q = ((points - centre) @ axes.T).abs() - size / 2
             return q.clamp(min=0).norm(dim=-1) + q.max(dim=-1).values.clamp(max=0)
         if self._surface is None:
             self._surface = ObjectSurface(self.vertices, self.faces)
         surface = self._surface.to(points.device)
         return surface.signed_distance(points.to(surface.dtype)).to(points.dtype)
+
+    def _box_tensors(self, device: torch.device, dtype: torch.dtype
+                     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The box's axes (3, 3), centre (3,) and size (3,) on ``device``, made once per
+        device and dtype (the refinements read the distance in every iteration)."""
+        key = (torch.device(device), dtype)
+        if key not in self._box:
+            c, s = math.cos(self.box_yaw), math.sin(self.box_yaw)
+            self._box[key] = (
+                torch.tensor([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]], dtype=dtype,
+                             device=device),
+                torch.as_tensor(self.box_centre, dtype=dtype, device=device),
+                torch.as_tensor(self.box_size, dtype=dtype, device=device))
+        return self._box[key]
 
 
 def mesh_support(vertices, faces, source: str = "") -> Support:

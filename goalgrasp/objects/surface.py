@@ -175,6 +175,17 @@ def _knn_dense(queries: torch.Tensor, points: torch.Tensor, k: int) -> torch.Ten
     )
 
 
+def _padded_stars(ptr: np.ndarray, faces_of: np.ndarray) -> np.ndarray:
+    """(V, M) int64 the faces around each vertex (CSR ``ptr`` (V + 1,), ``faces_of``),
+    padded to the largest star M with the vertex's first face (face 0 for a lone vertex)."""
+    count = np.diff(ptr)
+    width = max(1, int(count.max()) if len(count) else 1)
+    cols = np.minimum(np.arange(width)[None], np.maximum(count, 1)[:, None] - 1)
+    index = np.minimum(ptr[:-1, None] + cols, max(len(faces_of) - 1, 0))
+    star = faces_of[index] if len(faces_of) else np.zeros_like(index)
+    return np.where(count[:, None] > 0, star, 0).astype(np.int64)
+
+
 def _norm(x: torch.Tensor) -> torch.Tensor:
     """Euclidean norm over the last axis with a finite gradient at zero."""
     return (x * x).sum(-1).clamp_min(1e-24).sqrt()
@@ -243,12 +254,18 @@ class ObjectSurface(torch.nn.Module):
         ptr = np.concatenate([[0], np.cumsum(np.bincount(f.reshape(-1), minlength=len(v)))])
         self.register_buffer("vertex_face_ptr", torch.as_tensor(ptr, dtype=torch.int64))
         self.register_buffer("vertex_faces", torch.as_tensor(order // 3, dtype=torch.int64))
+        self.register_buffer("vertex_star", torch.as_tensor(_padded_stars(ptr, order // 3)),
+                             persistent=False)
         self.register_buffer("search_points", as32(np.concatenate([pts, v[f].mean(1)])))
         self.register_buffer(
             "search_faces", torch.as_tensor(np.concatenate([fid, np.arange(len(f))]))
         )
         self._tree: tuple[tuple, cKDTree] | None = None
         self._mesh: tuple[tuple, trimesh.Trimesh] | None = None
+
+    #: The nearest-face search: True the fixed-size one (:meth:`_best_faces_dense`, no host
+    #: reads), False the de-duplicating one; None (default): fixed-size off the CPU.
+    dense_search: bool | None = None
 
     @classmethod
     def from_object(
@@ -278,7 +295,8 @@ class ObjectSurface(torch.nn.Module):
                 f"points are on {points.device} but the surface is on {self.device}; "
                 "call surface.to(points.device)."
             )
-        check_finite("points", points.detach())
+        if points.device.type == "cpu":  # on a GPU the check would wait for every query
+            check_finite("points", points.detach())
         return points.reshape(-1, 3).to(self.dtype)
 
     def _knn(self, flat: torch.Tensor) -> torch.Tensor:
@@ -311,10 +329,35 @@ class ObjectSurface(torch.nn.Module):
         hit = d2 <= best[rows]  # ties are the same distance: any of them will do
         return torch.zeros(n, dtype=torch.int64, device=d2.device).scatter(0, rows[hit], faces[hit])
 
+    def _argmin_faces(self, points: torch.Tensor, cand: torch.Tensor) -> torch.Tensor:
+        """(n,) the nearest of each point's candidate triangles ``cand`` (n, C), repeats
+        allowed: fixed sizes, so nothing waits for the device."""
+        n, c = cand.shape
+        rows = torch.arange(n, device=cand.device)[:, None].expand(n, c).reshape(-1)
+        d2 = self._pair_dist2(points, rows, cand.reshape(-1)).reshape(n, c)
+        return cand.gather(1, d2.argmin(1, keepdim=True))[:, 0]
+
+    def _best_faces_dense(self, flat: torch.Tensor) -> torch.Tensor:
+        """:meth:`_best_faces` with fixed-size candidate sets (no de-duplication, each
+        vertex's faces padded to the largest star): the search on a GPU."""
+        out = []
+        with torch.no_grad():
+            for chunk in flat.detach().split(4096):
+                cand = self.search_faces[self._knn(chunk)]  # (n, k)
+                cand = torch.cat([cand, self.face_neighbours[cand].flatten(1)], 1)  # (n, 4k)
+                best = self._argmin_faces(chunk, cand)
+                star = self.vertex_star[self.faces[best]].flatten(1)  # (n, 3 M)
+                out.append(self._argmin_faces(chunk, star))
+        return torch.cat(out)
+
     def _best_faces(self, flat: torch.Tensor) -> torch.Tensor:
         """(N,) int64 nearest triangle (no gradient): the candidates named by the k nearest
         search points and their edge neighbours, then the faces around the best one's vertices
         (a step of a walk on the mesh that fixes the rare candidate misses)."""
+        dense = self.dense_search if self.dense_search is not None else (
+            flat.device.type != "cpu")
+        if dense:
+            return self._best_faces_dense(flat)
         out = []
         ptr, star = self.vertex_face_ptr, self.vertex_faces
         with torch.no_grad():

@@ -60,7 +60,7 @@ def foot_contacts_of(soles: torch.Tensor, fps: float, config: FootPlantConfig | 
     cfg = config or FootPlantConfig()
     low = soles[..., 2].min(dim=1).values < cfg.height
     centre = soles[..., :2].mean(1)
-    speed = torch.zeros(len(soles), dtype=soles.dtype)
+    speed = torch.zeros(len(soles), dtype=soles.dtype, device=soles.device)
     speed[1:-1] = (centre[2:] - centre[:-2]).norm(dim=-1) * fps / 2
     if len(soles) > 1:
         speed[0], speed[-1] = speed[1], speed[-2]
@@ -96,7 +96,7 @@ def _pins(soles: torch.Tensor, length: int, fps: float, cfg: FootPlantConfig
     drag).
     """
     target = soles.clone()
-    weight = torch.zeros(soles.shape[0], dtype=soles.dtype)
+    weight = torch.zeros(soles.shape[0], dtype=soles.dtype, device=soles.device)
     contact = foot_contacts_of(soles[:length], fps, cfg)
     runs, t = [], 0
     while t < length:
@@ -177,8 +177,8 @@ def plant_feet(
     lengths = lengths.to("cpu").long()
     if frames < 3:
         return rotations, translation
-    dtype = rot_in.dtype
-    legs = leg_joint_ids(body).to(rot_in.device)
+    dtype, dev = rot_in.dtype, rot_in.device
+    legs = leg_joint_ids(body).to(dev)
     leg_limits = joint_limits(body).subset(legs).to(dtype)
     lower, upper = leg_limits.lower, leg_limits.upper
     regions = body.regions
@@ -191,25 +191,29 @@ def plant_feet(
         near = support_candidates(body, shapes.to(dtype), rot_in, trans_in, support, cap=400,
                                   stride=3)
         ids = torch.cat([ids, near.to(ids.device)])
-    rest = body.rest(shapes, vertex_ids=ids)
+    rest = body.rest(shapes, vertex_ids=ids.to(dev))
     flat_r, flat_t = rot_in.flatten(0, 1), trans_in.flatten(0, 1)
     with torch.no_grad():
         v0 = body.pose(repeat_rest(rest, frames), flat_r, flat_t).vertices
         v0 = v0.reshape(batch, frames, -1, 3)
         angles0 = leg_limits.angles(rot_in[:, :, legs])
     targets, weights = [], []
+    host = v0.cpu()  # the contact runs and pins are host logic (loops over frames): one copy
     for f in (0, 1):
-        tw = [_pins(v0[b, :, pos[f]], int(lengths[b]), fps, cfg) for b in range(batch)]
-        targets.append(torch.stack([t for t, _ in tw]))
+        tw = [_pins(host[b, :, pos[f]], int(lengths[b]), fps, cfg) for b in range(batch)]
+        targets.append(torch.stack([t for t, _ in tw]).to(dev))
         weights.append(torch.stack([w for _, w in tw]))
     if not any(bool(w.any()) for w in weights):
         return rotations, translation
-    valid = (torch.arange(frames)[None] < lengths[:, None]).to(dtype)   # (B, T)
+    weights = [w.to(dev) for w in weights]
+    pos = [p.to(dev) for p in pos]
+    valid = (torch.arange(frames, device=dev)[None] < lengths.to(dev)[:, None]).to(dtype)
     # Frame 0 (the start pose) and the padding stay as they are.
     free = valid.clone()
     free[:, 0] = 0.0
     free = free[..., None, None]                                          # (B, T, 1, 1)
-    delta = torch.zeros(batch, frames, len(legs), 3, dtype=dtype, requires_grad=True)
+    delta = torch.zeros(batch, frames, len(legs), 3, dtype=dtype, device=dev,
+                        requires_grad=True)
     inner = valid[:, 2:, None, None]  # a second difference needs its next frame
     optim = torch.optim.Adam([delta], lr=cfg.lr)
 

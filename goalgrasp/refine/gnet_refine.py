@@ -165,13 +165,14 @@ def refine_grasps(
     x6 = pred6.clone().requires_grad_(True)
     xt = pred_t.clone().requires_grad_(True)
     opt = torch.optim.Adam([x6, xt], lr=cfg.lr)
+    pair = torch.tensor([0, 1], device=device)  # the head pair's two vertices
 
     def terms() -> dict[str, torch.Tensor]:
         rot = rot6d_to_rotmat(x6)
         verts = body.pose(rest, rot, xt).vertices
         near = posed.nearest(verts[:, :n_hand])
         off, sd = near.offsets, near.signed_distances
-        head = head_direction(verts[:, n_hand:n_hand + 2], torch.tensor([0, 1]))
+        head = head_direction(verts[:, n_hand:n_hand + 2], pair)
         out = {
             "offsets": (att * (off - target_off).abs()).mean(dim=(1, 2)),
             "head": (head - target_head).abs().mean(-1),

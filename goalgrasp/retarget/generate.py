@@ -22,6 +22,7 @@ from typing import Any
 
 import torch
 
+from goalgrasp._device import resolve_device
 from goalgrasp.body import BodyModel, create_body
 from goalgrasp.body.anny_body import AnnyBody
 from goalgrasp.motion import Motion
@@ -92,7 +93,7 @@ def generate_smplx(
         retarget_config: settings of the retargeting.
         anny: the Anny backend (default: built here).
         options: the other arguments of :func:`goalgrasp.pipeline.generate` (start, samples,
-            seed, support, hand, configs, progress, ...).
+            seed, support, hand, configs, progress, ``device`` ...).
     Raises:
         ValueError: bad betas, gender or start_pose (one line).
     """
@@ -112,8 +113,12 @@ def generate_smplx(
     clock = time.perf_counter()
     anny_shape = fit_anny_shape(anny, smplx, betas, gender)
     fit_s = time.perf_counter() - clock
-    motions = generate(object, object_position, object_yaw, shape=anny_shape, body=anny,
-                       **options)
+    device = options.pop("device", None)
+    runner = anny  # generation runs on the device; the retargeting reads the CPU motions
+    if device is not None and resolve_device(device) != anny.device:
+        runner = AnnyBody().to(resolve_device(device))
+    motions = generate(object, object_position, object_yaw, shape=anny_shape, body=runner,
+                       device=device, **options)
     out = []
     for m in motions:
         result = retarget_motion(m, smplx, betas, anny=anny, config=retarget_config,

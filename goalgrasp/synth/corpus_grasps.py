@@ -53,14 +53,17 @@ def _atomic_json(path: Path, data: Any) -> None:
 _state: dict[str, Any] = {}
 
 
-def _init_worker(pool: list[ObjectEntry], seed: int, out: str, config) -> None:
+def _init_worker(pool: list[ObjectEntry], seed: int, out: str, config,
+                 device: str = "cpu") -> None:
     import torch
 
+    from goalgrasp._device import resolve_device
     from goalgrasp.body import create_body
     from goalgrasp.synth.grasps import ObjectCache
 
     torch.set_num_threads(1)  # one core per worker; threads would only contend
-    _state.update(pool=pool, seed=seed, out=Path(out), body=create_body("anny"),
+    body = create_body("anny").to(resolve_device(device))
+    _state.update(pool=pool, seed=seed, out=Path(out), body=body,
                   cache=ObjectCache(pool), config=config)
 
 
@@ -98,7 +101,7 @@ def _run_chunk(indices: list[int]) -> list[dict]:
 def run_grasp_corpus(
     objects: str, n: int, out: str | os.PathLike, seed: int = 0, workers: int = 1,
     per_scene: int = 6, progress: bool = True, config=None, scenes_per_batch: int = 8,
-    ray: str | None = None,
+    ray: str | None = None, device: str = "cpu",
 ) -> dict:
     """Make (or resume) a grasp corpus of ``n`` scenes; returns the report (see module doc).
 
@@ -107,13 +110,17 @@ def run_grasp_corpus(
     are solved ``scenes_per_batch`` at a time in fixed groups (0..k-1, k..2k-1, ...), so the
     output does not depend on ``workers`` or on where a run was interrupted. ``ray``: run the
     groups as tasks on that Ray cluster instead of local processes
-    (:func:`goalgrasp.parallel.run_tasks`; the same files).
+    (:func:`goalgrasp.parallel.run_tasks`; the same files). ``device``: where each worker's
+    body model and solves run (``cpu``, ``cuda``, ``auto``; resolved by each worker).
     """
     import dataclasses
 
     from tqdm import tqdm
 
+    from goalgrasp._device import resolve_device
     from goalgrasp.synth.grasps import GraspSynthConfig
+
+    resolve_device(device)  # no GPU for "cuda": the one-line error before any file
 
     config_obj = dataclasses.replace(config or GraspSynthConfig(), per_scene=per_scene)
 
@@ -153,7 +160,8 @@ def run_grasp_corpus(
                disable=not progress)
     accepted = 0
     for records in run_tasks(_run_chunk, chunks, setup=_init_worker,
-                             setup_args=(pool, seed, str(out), config_obj), workers=workers,
+                             setup_args=(pool, seed, str(out), config_obj, str(device)),
+                             workers=workers,
                              ray=ray):
         for record in records:
             if record["index"] in done:

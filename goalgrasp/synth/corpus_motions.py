@@ -75,14 +75,16 @@ _state: dict[str, Any] = {}
 
 
 def _init_worker(files: list[str], order: list[int], seed: int, out: str, config,
-                 gso_dir: str | None) -> None:
+                 gso_dir: str | None, device: str = "cpu") -> None:
     import torch
 
+    from goalgrasp._device import resolve_device
     from goalgrasp.body import create_body
 
     torch.set_num_threads(1)  # one core per worker
     _state.update(files=files, order=order, seed=seed, out=Path(out), config=config,
-                  body=create_body("anny"), objects={}, gso_dir=gso_dir)
+                  body=create_body("anny").to(resolve_device(device)), objects={},
+                  gso_dir=gso_dir)
 
 
 def _run_one(index: int) -> dict:
@@ -120,20 +122,24 @@ def run_motion_corpus(
     grasps: str | os.PathLike, n: int, out: str | os.PathLike, seed: int = 0,
     workers: int = 1, progress: bool = True, config=None, gso_dir: str | None = None,
     report: bool = True, validation_share: float | None = 0.1, ray: str | None = None,
+    device: str = "cpu",
 ) -> dict:
     """Make (or resume) ``n`` sequences from the grasp corpus ``grasps``; returns the report.
 
     ``config`` (a :class:`~goalgrasp.synth.motions.MotionConfig`) overrides the defaults;
     ``validation_share``: see :func:`goal_order`; ``ray``: run the sequences as tasks on
     that Ray cluster instead of local processes (:func:`goalgrasp.parallel.run_tasks`; the
-    same files).
+    same files); ``device``: where each worker's body model and solves run (``cpu``, ``cuda``,
+    ``auto``).
     """
     import dataclasses
 
     from tqdm import tqdm
 
+    from goalgrasp._device import resolve_device
     from goalgrasp.synth.motions import MOTION_GENERATOR, MotionConfig
 
+    resolve_device(device)  # no GPU for "cuda": the one-line error before any file
     if n < 1:
         raise ValueError(f"--n must be at least 1, got {n}")
     check_backend(workers, ray)
@@ -166,7 +172,7 @@ def run_motion_corpus(
     bar = tqdm(total=n, initial=n - len(todo), desc="sequences", unit="seq",
                disable=not progress)
     accepted = 0
-    args = ([str(f) for f in files], order, seed, str(out), cfg, gso_dir)
+    args = ([str(f) for f in files], order, seed, str(out), cfg, gso_dir, str(device))
     for record in run_tasks(_run_one, todo, setup=_init_worker, setup_args=args,
                             workers=workers, ray=ray):
         accepted += bool(record["passed"])
