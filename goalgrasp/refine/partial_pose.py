@@ -31,7 +31,7 @@ __all__ = ["PartialPose", "depends_on", "subtree_mask"]
 def subtree_mask(body: BodyModel, joints: torch.Tensor) -> torch.Tensor:
     """(J,) bool: the joints ``joints`` (M,) and every joint below them."""
     parents = body.parents
-    mask = torch.zeros(len(parents), dtype=torch.bool)
+    mask = torch.zeros(len(parents), dtype=torch.bool, device="cpu")  # host bookkeeping, once
     mask[joints.cpu()] = True
     for j in range(1, len(parents)):  # parents come before their children
         mask[j] |= bool(mask[parents[j]])
@@ -67,13 +67,12 @@ class PartialPose:
         dev = rotations.device
         parents = body.parents_tensor.to(dev)
         self.parents = parents
+        levels = kinematic_levels(body.parents, dev)
         with torch.no_grad():
             self.offsets = reference_offsets(rest.joints, parents, rest.orientations)
             self.chained, self.joints = forward_kinematics(
-                rotations.detach(), translation.detach(), self.offsets, parents,
-                kinematic_levels(body.parents))
+                rotations.detach(), translation.detach(), self.offsets, parents, levels)
         sub = subtree_mask(body, moving).to(dev)
-        levels = [idx.to(dev) for idx in kinematic_levels(body.parents)]
         self.levels = [idx[sub[idx]] for idx in levels if bool(sub[idx].any())]
         ids = rest.vertex_ids
         self.weights = body.skin_weights if ids is None else body.skin_weights[ids]
