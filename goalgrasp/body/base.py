@@ -96,7 +96,9 @@ class BodyModel(torch.nn.Module):
         self.register_buffer("parents_tensor", torch.tensor(self.parents), persistent=False)
 
     @property
-    def _levels(self) -> list[torch.Tensor]:
+    def fk_levels(self) -> list[torch.Tensor]:
+        """The joints by depth (:func:`~goalgrasp.body.skinning.kinematic_levels`), on the
+        body's device."""
         return [getattr(self, name) for name in self._level_names]
 
     # --- sizes ------------------------------------------------------------------------------
@@ -170,7 +172,7 @@ class BodyModel(torch.nn.Module):
             )
         offsets = reference_offsets(rest.joints, self.parents_tensor, rest.orientations)
         chained, joints = forward_kinematics(
-            rotations, translation, offsets, self.parents_tensor, self._levels
+            rotations, translation, offsets, self.parents_tensor, self.fk_levels
         )
         glob_r = skinning_rotations(chained, rest.orientations)
         rest_vertices = rest.vertices.expand(batch, -1, -1)

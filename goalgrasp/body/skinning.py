@@ -30,14 +30,12 @@ __all__ = [
 ]
 
 
-def kinematic_levels(parents: Sequence[int], device: torch.device | str | None = None
-                     ) -> list[torch.Tensor]:
+def kinematic_levels(parents: Sequence[int]) -> list[torch.Tensor]:
     """Joints grouped by depth (root first) so FK runs one batched product per level.
 
     Args:
         parents: (J,) parent index of each joint, -1 for the root (which must be joint 0);
             every parent must come before its children.
-        device: where the index tensors live (default: the CPU).
     Returns:
         list of LongTensors of joint indices, one per depth level after the root.
     """
@@ -53,8 +51,7 @@ def kinematic_levels(parents: Sequence[int], device: torch.device | str | None =
             )
         depth[j] = depth[parents[j]] + 1
     return [
-        torch.tensor([j for j in range(len(parents)) if depth[j] == d],
-                     device=device or "cpu")
+        torch.tensor([j for j in range(len(parents)) if depth[j] == d])
         for d in range(1, max(depth) + 1)
     ]
 

@@ -19,7 +19,6 @@ from goalgrasp.body import BodyModel
 from goalgrasp.body.base import RestState
 from goalgrasp.body.skinning import (
     forward_kinematics,
-    kinematic_levels,
     linear_blend_skinning,
     reference_offsets,
     skinning_rotations,
@@ -67,7 +66,7 @@ class PartialPose:
         dev = rotations.device
         parents = body.parents_tensor.to(dev)
         self.parents = parents
-        levels = kinematic_levels(body.parents, dev)
+        levels = [idx.to(dev) for idx in body.fk_levels]  # built once with the body
         with torch.no_grad():
             self.offsets = reference_offsets(rest.joints, parents, rest.orientations)
             self.chained, self.joints = forward_kinematics(
