@@ -17,13 +17,13 @@ from __future__ import annotations
 import argparse
 import logging
 import math
-import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 from goalgrasp._atomic import staging as _staging
 from goalgrasp._device import add_device_argument
+from goalgrasp.cli_corpus import add_corpus_parser, run_corpus
 
 __all__ = ["main"]
 
@@ -81,7 +81,19 @@ def _add_parallel(parser: argparse.ArgumentParser, workers: int = 1) -> None:
                         help="run the tasks on a Ray cluster instead (docs/cluster.md)")
 
 
-def build_parser() -> argparse.ArgumentParser:
+#: One-line helps of the sub-commands whose options are only built when that command runs
+#: (building them imports torch and the training or evaluation code: 2 s).
+_LAZY_HELP = {
+    "train": "train the networks (resumable; torchrun for DDP)",
+    "evaluate": "generate motions for scripted scenarios and measure them and reference data "
+                "(results.md, results.json, plots; resumable)",
+}
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The command-line parser. With ``command`` (the sub-command about to run), the options
+    of the other heavy sub-commands (``_LAZY_HELP``) are left out, so that a command does not
+    import what only another one needs; None builds every option."""
     parser = argparse.ArgumentParser(
         prog="goalgrasp",
         description="Whole-body grasping motion synthesis (GOAL) on free body models.",
@@ -94,54 +106,19 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("info", help="versions, body backends, caches and weights found")
     _add_common(p)
 
-    p = sub.add_parser("corpus", help="make the synthetic training corpus")
-    corpus = p.add_subparsers(dest="corpus_command", required=True)
-    g = corpus.add_parser("grasps", help="whole-body static grasps (resumable, parallel)")
-    g.add_argument("--objects", default="builtin",
-                   help="'builtin', a GSO-style folder (index.json) or a folder of mesh files")
-    g.add_argument("--n", type=int, required=True, help="number of scenes to make")
-    g.add_argument("--out", type=Path, required=True, help="output folder (resumes if present)")
-    g.add_argument("--seed", type=int, default=0)
-    _add_parallel(g, max(1, os.cpu_count() or 1))
-    add_device_argument(g)
-    g.add_argument("--per-scene", type=int, default=6,
-                   help="grasps kept per scene (different hand grasps, most natural first)")
-    g.add_argument("--scenes-per-batch", type=int, default=8,
-                   help="scenes whose whole-body poses are solved in one batch")
-    _add_common(g)
-    m = corpus.add_parser("motions", help="approach-and-grasp sequences from a grasp corpus")
-    m.add_argument("--grasps", type=Path, required=True,
-                   help="a grasp corpus folder (from `goalgrasp corpus grasps`)")
-    m.add_argument("--n", type=int, required=True, help="number of sequences to make")
-    m.add_argument("--out", type=Path, required=True, help="output folder (resumes if present)")
-    m.add_argument("--seed", type=int, default=0)
-    _add_parallel(m, max(1, os.cpu_count() or 1))
-    m.add_argument("--gso-dir", default=None, help="GSO folder for gso: objects")
-    add_device_argument(m)
-    _add_common(m)
-    k = corpus.add_parser("make", help="grasps, then sequences: the whole corpus in one go")
-    k.add_argument("--objects", default="builtin",
-                   help="'builtin', a GSO-style folder (index.json) or a folder of mesh files")
-    k.add_argument("--n", type=int, required=True, help="number of sequences to make")
-    k.add_argument("--out", type=Path, required=True, help="output folder (resumes if present)")
-    k.add_argument("--seed", type=int, default=0)
-    _add_parallel(k, max(1, os.cpu_count() or 1))
-    add_device_argument(k)
-    _add_common(k)
-    for corpus_cmd in (m, k):
-        corpus_cmd.add_argument("--validation-share", type=float, default=0.1,
-                            help="share of the sequences made from validation grasps")
+    add_corpus_parser(sub, _add_parallel, _add_common)
 
-    p = sub.add_parser("train", help="train the networks (resumable; torchrun for DDP)")
-    train = p.add_subparsers(dest="train_command", required=True)
-    from goalgrasp.train.gnet import GNET_COMMAND
-    from goalgrasp.train.mnet import MNET_COMMAND
+    p = sub.add_parser("train", help=_LAZY_HELP["train"])
+    if command in (None, "train"):
+        train = p.add_subparsers(dest="train_command", required=True)
+        from goalgrasp.train.gnet import GNET_COMMAND
+        from goalgrasp.train.mnet import MNET_COMMAND
 
-    for command, text in ((GNET_COMMAND, "GNet on a folder of grasp sequences"),
-                          (MNET_COMMAND, "MNet on a folder of motion sequences")):
-        t = train.add_parser(command.name, help=text, description=command.description)
-        command.add_arguments(t)  # defines --quiet itself
-        t.set_defaults(verbose=False)
+        for trainer, text in ((GNET_COMMAND, "GNet on a folder of grasp sequences"),
+                              (MNET_COMMAND, "MNet on a folder of motion sequences")):
+            t = train.add_parser(trainer.name, help=text, description=trainer.description)
+            trainer.add_arguments(t)  # defines --quiet itself
+            t.set_defaults(verbose=False)
 
     p = sub.add_parser("data", help="convert datasets you have (GRAB) into sequence files")
     data = p.add_subparsers(dest="data_command", required=True)
@@ -220,19 +197,26 @@ def build_parser() -> argparse.ArgumentParser:
     add_study_parser(sub)  # `study make`, `study aggregate`
     add_retarget_parser(sub)  # `retarget MOTION.npz` onto SMPL-X
 
-    from goalgrasp.evaluate.run import add_evaluate_parser
+    if command in (None, "evaluate"):
+        from goalgrasp.evaluate.run import add_evaluate_parser
 
-    add_evaluate_parser(sub)
+        add_evaluate_parser(sub, _LAZY_HELP["evaluate"])
+    else:
+        sub.add_parser("evaluate", help=_LAZY_HELP["evaluate"])
     return parser
 
 
 def _cmd_setup(args: argparse.Namespace) -> None:
     from goalgrasp.body.anny_body import AnnyBody, anny_cache_dir
+    from goalgrasp.body.regions import cache_dir
+    from goalgrasp.objects import BUILTIN_OBJECTS, builtin_object
 
-    body = AnnyBody()
+    body = AnnyBody()  # anny's cache, then the project's pack of it (goalgrasp.body.anny_pack)
+    for name in BUILTIN_OBJECTS:  # cached too, so a later start-up needs no trimesh
+        builtin_object(name)
     logger.info("Anny ready: %d vertices, %d joints, cache in %s", body.num_vertices,
                 body.num_joints, anny_cache_dir())
-    sys.stdout.write(f"body model cache ready in {anny_cache_dir()}\n")
+    sys.stdout.write(f"body model cache ready in {anny_cache_dir()} and {cache_dir()}\n")
 
 
 def _cmd_info(args: argparse.Namespace) -> None:
@@ -441,52 +425,16 @@ def _cmd_data(args: argparse.Namespace) -> None:
                      f"{f['validation']}, test {f['test']}) in {args.out}\n")
 
 
-def _cmd_corpus(args: argparse.Namespace) -> None:
-    from goalgrasp.synth.corpus_grasps import run_grasp_corpus
-    from goalgrasp.synth.corpus_motions import run_motion_corpus
-
-    if args.corpus_command in ("motions", "make"):
-        grasps, gso = getattr(args, "grasps", None), getattr(args, "gso_dir", None)
-        if args.corpus_command == "make":
-            # About 3 grasps per scene; each grasp serves a few starts.
-            scenes = max(8, -(-args.n // 4))
-            grasps = args.out / "grasps"
-            run_grasp_corpus(args.objects, scenes, grasps, seed=args.seed, device=args.device,
-                             workers=args.workers, progress=not args.quiet, ray=args.ray)
-            gso = str(args.objects) if (Path(args.objects) / "index.json").exists() else None
-        report = run_motion_corpus(grasps, args.n, args.out / "sequences"
-                                   if args.corpus_command == "make" else args.out,
-                                   seed=args.seed, workers=args.workers, ray=args.ray,
-                                   progress=not args.quiet, gso_dir=gso,
-                                   validation_share=args.validation_share,
-                                   device=args.device)
-        rate = report["this_run"]["sequences_per_hour"]
-        sys.stdout.write(f"{report['passed']} of {report['sequences']} sequences passed the gate"
-                         f" ({100 * report['pass_rate']:.1f} %"
-                         + (f", {rate:.0f} sequences/hour this run" if rate else "")
-                         + f"); report in {args.out}/report/report.md\n")
-        return
-
-    report = run_grasp_corpus(args.objects, args.n, args.out, seed=args.seed,
-                              workers=args.workers, per_scene=args.per_scene,
-                              scenes_per_batch=args.scenes_per_batch,
-                              progress=not args.quiet, ray=args.ray, device=args.device)
-    rate = report["this_run"]["grasps_per_second"]
-    sys.stdout.write(
-        f"{report['accepted']} grasps from {report['scenes']} scenes "
-        f"(gate pass rate {100 * report['gate_pass_rate']:.1f} %"
-        + (f", {rate:.2f} grasps/s this run" if rate else "")
-        + f"); report in {args.out}/report/report.md\n")
-
-
-COMMANDS = {"setup": _cmd_setup, "info": _cmd_info, "pose": _cmd_pose, "corpus": _cmd_corpus,
+COMMANDS = {"setup": _cmd_setup, "info": _cmd_info, "pose": _cmd_pose, "corpus": run_corpus,
             "data": _cmd_data, "render": _cmd_render, "view": _cmd_view, "train": _cmd_train,
             "grasp": _cmd_grasp, "generate": _cmd_generate, "study": _cmd_study,
             "evaluate": _cmd_evaluate, "retarget": _cmd_retarget}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    words = list(sys.argv[1:] if argv is None else argv)
+    command = next((w for w in words if not w.startswith("-")), "")
+    args = build_parser(command).parse_args(words)
     _configure_logging(args.quiet, args.verbose)
     try:
         return COMMANDS[args.command](args) or 0

@@ -7,8 +7,9 @@ any number of leading batch dimensions (``...``) and keeps the input's dtype and
 
 **6D form** (Zhou et al., CVPR 2019): a rotation matrix written as its first two columns,
 flattened row by row: ``R[..., :2].reshape(..., 6)`` = ``(R00, R01, R10, R11, R20, R21)``.
-Back to a matrix by Gram-Schmidt on those two columns (``roma.special_gramschmidt``), so any 6
-numbers (not two parallel vectors) give a rotation.
+Back to a matrix by Gram-Schmidt on those two columns
+(:func:`~goalgrasp.rotation_maps.special_gramschmidt`), so any 6 numbers (not two parallel
+vectors) give a rotation.
 
 **Rotation about +z.** ``rotz(a)`` = ``[[cos a, -sin a, 0], [sin a, cos a, 0], [0, 0, 1]]``,
 counter-clockwise seen from above (0 maps +x to +x, pi/2 maps +x to +y).
@@ -31,10 +32,10 @@ from __future__ import annotations
 
 import math
 
-import roma
 import torch
 
 from goalgrasp._checks import check_shape
+from goalgrasp.rotation_maps import rotvec_to_rotmat, special_gramschmidt
 
 __all__ = [
     "HEADING_EPS",
@@ -86,7 +87,7 @@ def rot6d_to_rotmat(rot6d: torch.Tensor) -> torch.Tensor:
         raise TypeError(f"rot6d must be a torch.Tensor, got {type(rot6d).__name__}.")
     if rot6d.dim() < 1 or rot6d.shape[-1] != 6:
         raise ValueError(f"rot6d must have shape (..., 6), got {tuple(rot6d.shape)}.")
-    return roma.special_gramschmidt(rot6d.reshape(*rot6d.shape[:-1], 3, 2), epsilon=1e-8)
+    return special_gramschmidt(rot6d.reshape(*rot6d.shape[:-1], 3, 2), epsilon=1e-8)
 
 
 # --- rotation between two directions ------------------------------------------------------------
@@ -132,13 +133,13 @@ def rotation_between(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
             raise ValueError(f"{name} must have shape (..., 3), got {tuple(v.shape)}.")
     a, b = torch.broadcast_tensors(a, b)
     rotvec, sin, cos = _smallest_rotation(a, b)
-    rotation = roma.rotvec_to_rotmat(rotvec)
+    rotation = rotvec_to_rotmat(rotvec)
     opposite = (sin < math.sqrt(torch.finfo(a.dtype).eps)) & (cos < 0)
     if bool(opposite.any()):
         n = _perpendicular(a)
         half_turn = 2.0 * n[..., :, None] * n[..., None, :] - torch.eye(3, dtype=a.dtype,
                                                                        device=a.device)
-        rest = roma.rotvec_to_rotmat(_smallest_rotation(-a, b)[0])
+        rest = rotvec_to_rotmat(_smallest_rotation(-a, b)[0])
         rotation = torch.where(opposite[..., None], rest @ half_turn, rotation)
     return rotation
 
@@ -147,9 +148,9 @@ def rotation_between(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
 def rotz(angle: torch.Tensor) -> torch.Tensor:
     """Rotations about +z (module docstring), counter-clockwise seen from above.
 
-    Built by ``roma.rotvec_to_rotmat`` of ``(0, 0, angle)`` (Rodrigues' formula, first order
-    below 1e-6 rad): the z row and column are exactly (0, 0, 1), the xy block is ``cos`` and
-    ``sin`` to within rounding (1e-7 in float32, 1e-13 in float64).
+    Built by :func:`~goalgrasp.rotation_maps.rotvec_to_rotmat` of ``(0, 0, angle)`` (Rodrigues'
+    formula, second-order series below 1e-4 rad): the z row and column are exactly (0, 0, 1),
+    the xy block is ``cos`` and ``sin`` to within rounding (1e-7 in float32, 1e-13 in float64).
 
     Args:
         angle: (...) angles, radians.
@@ -159,7 +160,7 @@ def rotz(angle: torch.Tensor) -> torch.Tensor:
     if not isinstance(angle, torch.Tensor):
         raise TypeError(f"angle must be a torch.Tensor, got {type(angle).__name__}.")
     zero = torch.zeros_like(angle)
-    return roma.rotvec_to_rotmat(torch.stack([zero, zero, angle], dim=-1))
+    return rotvec_to_rotmat(torch.stack([zero, zero, angle], dim=-1))
 
 
 # --- the heading of a body ----------------------------------------------------------------------

@@ -156,3 +156,24 @@ def test_an_object_wider_than_a_hand_is_refused(anny_body, tmp_path, capsys):
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and "0.300 m across" in err and "one hand" in err
         assert not out.exists() or not any(out.iterdir())
+
+
+def test_help_is_quick_to_build_and_complete():
+    """Asking one command for help imports neither torch nor another command's code, and
+    every command still answers with its own options."""
+    import subprocess
+    import sys
+
+    code = ("import sys\nfrom goalgrasp.cli import main\n"
+            "try:\n    main(sys.argv[1:])\nexcept SystemExit:\n    pass\n"
+            "print('TORCH' if 'torch' in sys.modules else 'NO-TORCH')\n")
+    for words, option in ((["--help"], "evaluate"), (["generate", "--help"], "--support"),
+                          (["corpus", "make", "--help"], "--validation-share")):
+        out = subprocess.run([sys.executable, "-c", code, *words], capture_output=True,
+                             text=True, check=True).stdout
+        assert option in out and out.strip().endswith("NO-TORCH"), words
+    for words, option in ((["train", "mnet", "--help"], "--epochs"),
+                          (["evaluate", "--help"], "--max-objects")):
+        out = subprocess.run([sys.executable, "-c", code, *words], capture_output=True,
+                             text=True, check=True).stdout
+        assert option in out, words

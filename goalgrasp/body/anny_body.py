@@ -9,7 +9,9 @@ keeps the networks' pose vectors smaller; the toe vertices follow the foot bone.
 We use anny for what it owns (the phenotype blend shapes, bone heads and skinning weights) and
 pose with the project's own FK and sparse LBS (``skinning.py``): this equals anny's
 ``local-ref`` parameterisation (tested), lets training skin only a vertex subset (DESIGN §10),
-and never imports NVIDIA warp, which prints on start-up.
+and never imports NVIDIA warp, which prints on start-up. anny's data is read once into the
+project's cache (:mod:`goalgrasp.body.anny_pack`), so generating never imports anny itself
+(its import costs 1.3 s, through roma and ``torch._dynamo``).
 
 Shape: the 6 phenotype values ``(gender, age, muscle, weight, height, proportions)`` in [0, 1]
 (:data:`PHENOTYPES`); gender 0 is male, 1 female; age 2/3 is anny's "young" adult anchor and
@@ -24,13 +26,14 @@ import threading
 from pathlib import Path
 
 import numpy as np
-import roma
 import torch
 
 from goalgrasp._checks import check_shape
+from goalgrasp.body.anny_pack import load_pack, phenotype_coefficients
 from goalgrasp.body.base import BodyModel, RestState
 from goalgrasp.body.regions import FINGERS, VertexRegions, load_or_compute_regions
 from goalgrasp.body.roles import JointRoles
+from goalgrasp.rotation_maps import special_procrustes
 
 __all__ = ["AnnyBody", "PHENOTYPES", "ANNY_RIG", "ANNY_TOE_BONES", "anny_cache_dir", "anny_roles",
            "load_anny_model"]
@@ -132,47 +135,40 @@ class AnnyBody(BodyModel):
 
     def __init__(self, dtype: torch.dtype = torch.float32, rig: str = ANNY_RIG) -> None:
         super().__init__()
-        model = load_anny_model(rig)
+        pack = load_pack(rig)
         self.rig = rig
-        self.joint_names = list(model.bone_labels)
-        self.parents = [int(p) for p in model.bone_parents]
+        self.joint_names = list(pack.joint_names)
+        self.parents = list(pack.parents)
         self.parents[0] = -1
         self.roles = anny_roles(self.joint_names)
         self._init_kinematics()
-        # anny's phenotype -> blend-shape coefficient mapping; kept out of the module tree
-        # so that .to() never converts the shared float64 model.
-        self._coefficients_model = (model,)
-        f64 = torch.float64
-        self.register_buffer("template_vertices", model.template_vertices.to(f64).clone(),
-                             persistent=False)
-        self.register_buffer("blendshapes", model.blendshapes.to(f64).clone(), persistent=False)
-        self.register_buffer("template_joints", model.template_bone_heads.to(f64).clone(),
-                             persistent=False)
-        self.register_buffer("joint_blendshapes", model.bone_heads_blendshapes.to(f64).clone(),
-                             persistent=False)
-        weights = model.vertex_bone_weights.to(f64)
-        self.register_buffer("skin_weights", weights / weights.sum(1, keepdim=True),
-                             persistent=False)
-        self.register_buffer("skin_indices", model.vertex_bone_indices.long().clone(),
-                             persistent=False)
-        reference = model.reference_bone_orientations
+        # anny's phenotype -> blend-shape coefficient model (float64, CPU); kept out of the
+        # module tree so that .to() never converts it.
+        self._pack = (pack,)
+        if tuple(pack.phenotype_labels) != PHENOTYPES:
+            raise ValueError(f"anny {rig!r} exposes the phenotypes {pack.phenotype_labels}, not "
+                             f"{list(PHENOTYPES)}; goalgrasp needs anny==0.6.2 "
+                             "(pip install anny==0.6.2).")
         eye = torch.eye(3, dtype=torch.float64)
-        if reference is None or not torch.allclose(reference[0].to(torch.float64), eye):
+        if not torch.allclose(pack.reference_orientations[0], eye):
             raise ValueError(
                 f"anny {rig!r} has no identity root reference orientation; goalgrasp needs "
                 "anny==0.6.2 (pip install anny==0.6.2)."
             )
-        self.register_buffer("reference_orientations", reference.to(f64).clone(),
-                             persistent=False)
-        self.register_buffer("orientation_template",
-                             model.bone_template_orientation_matrices.to(f64).clone(),
-                             persistent=False)
-        self.register_buffer("orientation_blendshapes",
-                             model.bone_orientation_blendshapes.to(f64).clone(), persistent=False)
-        faces = model.faces.long()
-        if faces.shape[1] != 3:
-            faces = model.get_triangular_faces()
-        self.register_buffer("faces", faces.clone(), persistent=False)
+        weights = pack.skin_weights
+        for name, value in (
+            ("template_vertices", pack.template_vertices),
+            ("blendshapes", pack.blendshapes),
+            ("template_joints", pack.template_joints),
+            ("joint_blendshapes", pack.joint_blendshapes),
+            ("skin_weights", weights / weights.sum(1, keepdim=True)),
+            ("skin_indices", pack.skin_indices),
+            ("reference_orientations", pack.reference_orientations),
+            ("orientation_template", pack.orientation_template),
+            ("orientation_blendshapes", pack.orientation_blendshapes),
+            ("faces", pack.faces),
+        ):
+            self.register_buffer(name, value.clone(), persistent=False)
         self.to(dtype)
         self.regions: VertexRegions = self._compute_regions()
 
@@ -192,13 +188,9 @@ class AnnyBody(BodyModel):
                 f"Anny phenotypes {PHENOTYPES} must lie in [0, 1]; got min "
                 f"{float(shape.min()):.3f}, max {float(shape.max()):.3f}."
             )
-        (model,) = self._coefficients_model
-        empty = shape.new_zeros(shape.shape[0], 0)
-        # anny's own mapping (interpolation anchors + compact basis projection), run in float64.
-        coeffs = model._get_phenotype_blendshape_coefficients(
-            shape.to(device=model.device, dtype=model.dtype), empty.to(model.dtype),
-            empty.to(model.dtype),
-        )
+        (pack,) = self._pack
+        # anny's mapping (interpolation anchors + compact basis projection), run in float64.
+        coeffs = phenotype_coefficients(pack, shape.to(device="cpu", dtype=torch.float64))
         return coeffs.to(device=shape.device, dtype=shape.dtype)
 
     def rest(self, shape: torch.Tensor, vertex_ids: torch.Tensor | None = None) -> RestState:
@@ -213,7 +205,7 @@ class AnnyBody(BodyModel):
         # Rest bone orientations (anny's "cached" procrustes), then rest -> reference rotations.
         cross = self.orientation_template + torch.einsum("bk,kjmn->bjmn", coeffs,
                                                          self.orientation_blendshapes)
-        rest_orient = roma.special_procrustes(cross)
+        rest_orient = special_procrustes(cross)
         orientations = self.reference_orientations @ rest_orient.transpose(-1, -2)
         return RestState(vertices=vertices, joints=joints, vertex_ids=vertex_ids,
                          orientations=orientations)

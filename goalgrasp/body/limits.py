@@ -65,11 +65,11 @@ from __future__ import annotations
 import copy
 import math
 
-import roma
 import torch
 
 from goalgrasp.body.base import BodyModel
 from goalgrasp.body.limits_tables import ANNY_TABLE, FAMILIES, SMPLX_TABLE
+from goalgrasp.rotation_maps import rotmat_to_unitquat, rotvec_to_rotmat
 from goalgrasp.rotations import rotation_between
 
 __all__ = [
@@ -98,7 +98,7 @@ def swing_twist_angles(rotations: torch.Tensor) -> torch.Tensor:
         (..., 3) radians ``(a, b, twist)``: the swing rotation vector's x and y components
         (``|(a, b)|`` in [0, pi]) and the twist in [-pi, pi].
     """
-    q = roma.rotmat_to_unitquat(rotations)  # XYZW
+    q = rotmat_to_unitquat(rotations)  # XYZW
     q = torch.where(q[..., 3:] < 0, -q, q)  # w >= 0: twist in [-pi, pi]
     x, y, z, w = q.unbind(-1)
     # Within ~0.001 deg of a 180 deg swing the twist is undefined (z = w = 0): nudging w keeps
@@ -121,8 +121,8 @@ def swing_twist_angles(rotations: torch.Tensor) -> torch.Tensor:
 def swing_twist_matrix(angles: torch.Tensor) -> torch.Tensor:
     """Inverse of :func:`swing_twist_angles`: (..., 3) radians -> (..., 3, 3) rotations."""
     zero = torch.zeros_like(angles[..., 0])
-    swing = roma.rotvec_to_rotmat(torch.stack([angles[..., 0], angles[..., 1], zero], -1))
-    twist = roma.rotvec_to_rotmat(torch.stack([zero, zero, angles[..., 2]], -1))
+    swing = rotvec_to_rotmat(torch.stack([angles[..., 0], angles[..., 1], zero], -1))
+    twist = rotvec_to_rotmat(torch.stack([zero, zero, angles[..., 2]], -1))
     return swing @ twist
 
 

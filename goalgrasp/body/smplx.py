@@ -24,7 +24,6 @@ from __future__ import annotations
 import os
 
 import numpy as np
-import roma
 import torch
 
 from goalgrasp._checks import check_shape
@@ -36,6 +35,7 @@ from goalgrasp.body.smplx_file import (
     find_smplx_model,
     load_smplx_file,
 )
+from goalgrasp.rotation_maps import rotmat_to_rotvec, rotvec_to_rotmat
 
 __all__ = [
     "SMPLXBody",
@@ -354,7 +354,7 @@ def smplx_params_to_pose(
     for side, value in (("left", left_hand_pose), ("right", right_hand_pose)):
         parts.append(_hand_pose(body, side, value, frames, hand_pca, flat_hand_mean))
     rotvecs = torch.cat(parts, dim=-1).reshape(frames, body.num_joints, 3)
-    smplx_r = roma.rotvec_to_rotmat(rotvecs)  # (T, 55, 3, 3) in SMPL-X's frame
+    smplx_r = rotvec_to_rotmat(rotvecs)  # (T, 55, 3, 3) in SMPL-X's frame
     c = body.canonical_from_smplx
     rotations = torch.cat([smplx_r[:, :1] @ c.T, c @ smplx_r[:, 1:] @ c.T], dim=1)
     translation = transl + _pelvis_smplx_frame(body, betas)
@@ -389,7 +389,7 @@ def pose_to_smplx_params(
     betas2 = _betas(body, given, frames)
     c = body.canonical_from_smplx
     smplx_r = torch.cat([rotations[:, :1] @ c, c.T @ rotations[:, 1:] @ c], dim=1)
-    rotvecs = roma.rotmat_to_rotvec(smplx_r)  # (T, 55, 3)
+    rotvecs = rotmat_to_rotvec(smplx_r)  # (T, 55, 3)
     if not flat_hand_mean:
         mean = torch.stack([body.hands_mean_left, body.hands_mean_right]).reshape(30, 3)
         rotvecs = torch.cat([rotvecs[:, :25], rotvecs[:, 25:] - mean], dim=1)

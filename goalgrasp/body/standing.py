@@ -43,11 +43,11 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-import roma
 import torch
 
 from goalgrasp._checks import check_shape
 from goalgrasp.body.base import FORWARD, BodyModel, RestState
+from goalgrasp.rotation_maps import rotvec_to_rotmat
 from goalgrasp.rotations import heading_rotation, rotation_between, rotz
 
 __all__ = ["standing_pose", "stance_figures", "sole_frames", "ARM_ABDUCTION", "ARM_FORWARD",
@@ -95,7 +95,7 @@ def _arm_pose(body: BodyModel, rotations: torch.Tensor, joints: torch.Tensor) ->
         # Forearm: from its reference direction (after the upper arm turned) to the upper arm's
         # direction bent forward by ELBOW_FLEX about the arm's lateral axis.
         axis = _unit(torch.linalg.cross(target, forward.expand_as(target)))
-        bent = (roma.rotvec_to_rotmat(axis * ELBOW_FLEX) @ target[..., None])[..., 0]
+        bent = (rotvec_to_rotmat(axis * ELBOW_FLEX) @ target[..., None])[..., 0]
         forearm = (upper_rot @ _unit(joints[:, h] - joints[:, lo])[..., None])[..., 0]
         world = rotation_between(forearm, bent)
         # Local rotation of the forearm: its parents' chained rotation is upper_rot.

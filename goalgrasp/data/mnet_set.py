@@ -56,7 +56,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import roma
 import torch
 from tqdm import tqdm
 
@@ -87,6 +86,7 @@ from goalgrasp.features import (
 )
 from goalgrasp.objects import BPSBasis
 from goalgrasp.objects.catalogue import find_gso_dir
+from goalgrasp.rotation_maps import rotvec_to_rotmat
 
 __all__ = [
     "MNET_FEATURES_VERSION",
@@ -440,7 +440,7 @@ class MNetWindowDataset(ShardedSplit):
             same = hist[:, k] == hist[:, k + 1]
             rv[same, k], dt[same, k] = rv[same, k + 1], dt[same, k + 1]
         moved = (rv.flatten(2).abs().amax(-1) > 0) | (dt.abs().amax(-1) > 0)
-        rot = torch.where(moved[..., None, None, None], rot @ roma.rotvec_to_rotmat(rv), rot)
+        rot = torch.where(moved[..., None, None, None], rot @ rotvec_to_rotmat(rv), rot)
         trans = trans + dt
         verts = verts.clone()
         dev, dtype = body.device, body.dtype

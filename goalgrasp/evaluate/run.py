@@ -391,11 +391,10 @@ def run_evaluation(cfg: EvaluateConfig) -> dict[str, Any]:
 
 
 # --- CLI ----------------------------------------------------------------------------------------
-def add_evaluate_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """Add the ``evaluate`` sub-command to ``subparsers`` (``goalgrasp.cli``'s); returns it."""
-    p = subparsers.add_parser(
-        "evaluate", help="generate motions for scripted scenarios and measure them and "
-        "reference data (results.md, results.json, plots; resumable)")
+def add_evaluate_parser(subparsers: Any, help: str | None = None) -> argparse.ArgumentParser:
+    """Add the ``evaluate`` sub-command to ``subparsers`` (``goalgrasp.cli``'s, which gives
+    its one-line ``help``); returns it."""
+    p = subparsers.add_parser("evaluate", help=help)
     p.add_argument("--objects", default=None,
                    help="'builtin', built-in names (mug,bowl), a folder of meshes, a GSO folder "
                    "(index.json) or a grasp corpus (CORPUS/grasps); omit for reference only")

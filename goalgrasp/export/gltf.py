@@ -17,7 +17,7 @@ Axes: glTF is y-up, the project z-up. Coordinates are *converted* (no extra root
 glTF ``(x, y, z)`` = ours ``(x, z, -y)``
 (:data:`~goalgrasp.export.skeleton.Z_UP_TO_Y_UP`), so the body's forward (-y) is glTF's front
 (+z); importers that convert back to z-up (Blender) show the project's world. Meters.
-Quaternions are XYZW, as in glTF and roma.
+Quaternions are XYZW, as in glTF (:func:`~goalgrasp.rotation_maps.rotmat_to_unitquat`).
 
 Fidelity: joint positions are exact (float32). Skinned vertices differ from the motion's by
 the weight truncation (8 influences: under a millimetre for Anny; 4: centimetres near the
@@ -34,7 +34,6 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-import roma
 import torch
 
 from goalgrasp._version import __version__
@@ -42,6 +41,7 @@ from goalgrasp.body.base import BodyModel
 from goalgrasp.export.files import output_path, write_bytes_atomic
 from goalgrasp.export.skeleton import Z_UP_TO_Y_UP, dominant_weights, skeleton_animation
 from goalgrasp.motion import Motion
+from goalgrasp.rotation_maps import rotmat_to_unitquat
 
 __all__ = ["write_glb", "glb_bytes", "BODY_COLOR", "OBJECT_COLOR"]
 
@@ -168,7 +168,7 @@ def glb_bytes(motion: Motion, body: BodyModel, *, max_influences: Literal[4, 8] 
 
     # Animation: local rotations conjugated into y-up axes, root translation.
     local = c @ anim.local_rotations @ c.T
-    quats = roma.rotmat_to_unitquat(torch.from_numpy(local)).numpy()  # XYZW
+    quats = rotmat_to_unitquat(torch.from_numpy(local)).numpy()  # XYZW
     quats = _continuous(quats).astype(np.float32)
     times = b.accessor((np.arange(frames) / motion.fps).astype(np.float32), bounds=True)
     samplers, channels = [], []

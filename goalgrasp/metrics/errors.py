@@ -8,10 +8,10 @@ centimeters, rotation errors in degrees. Inputs are ``torch.Tensor`` or ``numpy.
 from __future__ import annotations
 
 import numpy as np
-import roma
 import torch
 
 from goalgrasp.metrics._arrays import ArrayLike, as_numpy, check_same_shape, points64
+from goalgrasp.rotation_maps import rotmat_geodesic_distance
 
 __all__ = ["v2v_error", "rotation_error", "translation_error", "diversity"]
 
@@ -37,7 +37,8 @@ def v2v_error(pred: ArrayLike, ref: ArrayLike, ids: ArrayLike | None = None) -> 
 
 
 def rotation_error(pred: ArrayLike, ref: ArrayLike) -> float:
-    """Mean geodesic angle between rotations, degrees (``roma.rotmat_geodesic_distance``).
+    """Mean geodesic angle between rotations, degrees
+    (:func:`~goalgrasp.rotation_maps.rotmat_geodesic_distance`).
 
     Args:
         pred, ref: (..., J, 3, 3) rotation matrices, same shape.
@@ -49,7 +50,7 @@ def rotation_error(pred: ArrayLike, ref: ArrayLike) -> float:
     check_same_shape(p, r)
     if p.numel() == 0:
         raise ValueError("rotation_error got no rotation to compare.")
-    return float(torch.rad2deg(roma.rotmat_geodesic_distance(p, r)).mean())
+    return float(torch.rad2deg(rotmat_geodesic_distance(p, r)).mean())
 
 
 def translation_error(pred: ArrayLike, ref: ArrayLike) -> float:

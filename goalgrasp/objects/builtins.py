@@ -3,7 +3,9 @@
 Every object is built from revolved profiles or lofted cross-sections, in meters with real-world
 sizes, is watertight with outward winding, deterministic (no randomness), and goes through the
 same checks and normalisation as a loaded file (:func:`~goalgrasp.objects.mesh.make_object`):
-z-up, bottom centre at the origin.
+z-up, bottom centre at the origin. A built object is saved in the project's cache
+(:func:`~goalgrasp.body.regions.cache_dir` ``/objects``, keyed by a hash of this module's and
+``mesh.py``'s source), so later processes read it back without trimesh (0.5 s of start-up).
 
 | name | shape | size (longest side) |
 | --- | --- | --- |
@@ -21,12 +23,16 @@ z-up, bottom centre at the origin.
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Callable
 from functools import cache
+from pathlib import Path
 
 import numpy as np
-import trimesh
 
+from goalgrasp._atomic import atomic_path
+from goalgrasp.body.regions import cache_dir
+from goalgrasp.objects import mesh as _mesh_module
 from goalgrasp.objects.mesh import ObjectMesh, make_object
 
 __all__ = ["BUILTIN_OBJECTS", "builtin_object", "is_builtin"]
@@ -289,6 +295,8 @@ def _banana():
 
 
 def _box():
+    import trimesh
+
     mesh = trimesh.creation.box(extents=(0.19, 0.07, 0.27))
     v, f = mesh.vertices, mesh.faces
     for _ in range(4):  # edges at most 1.7 cm
@@ -297,6 +305,8 @@ def _box():
 
 
 def _sphere():
+    import trimesh
+
     mesh = trimesh.creation.icosphere(subdivisions=4, radius=0.035)
     return mesh.vertices, mesh.faces
 
@@ -318,10 +328,31 @@ _BUILDERS: dict[str, Callable[[], tuple[np.ndarray, np.ndarray]]] = {
 BUILTIN_OBJECTS: tuple[str, ...] = tuple(_BUILDERS)
 
 
+def _cache_path(name: str) -> Path:
+    digest = hashlib.sha256(Path(__file__).read_bytes())
+    digest.update(Path(_mesh_module.__file__).read_bytes())
+    return cache_dir() / "objects" / f"builtin-{name}-{digest.hexdigest()[:16]}.npz"
+
+
 @cache
 def _build(name: str) -> ObjectMesh:
+    path = _cache_path(name)
+    if path.exists():
+        try:
+            with np.load(path) as saved:
+                return ObjectMesh(name, saved["vertices"], saved["faces"], f"builtin:{name}",
+                                  bool(saved["watertight"]))
+        except (OSError, KeyError, ValueError):
+            pass  # a damaged cache entry is rebuilt below
     vertices, faces = _BUILDERS[name]()
-    return make_object(vertices, faces, name, source=f"builtin:{name}", units="m")
+    obj = make_object(vertices, faces, name, source=f"builtin:{name}", units="m")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_path(path) as tmp, open(tmp, "wb") as out:
+            np.savez(out, vertices=obj.vertices, faces=obj.faces, watertight=obj.watertight)
+    except OSError:
+        pass  # a read-only cache only costs the rebuild next time
+    return obj
 
 
 def is_builtin(name: str) -> bool:

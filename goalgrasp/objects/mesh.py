@@ -11,15 +11,18 @@ from __future__ import annotations
 import os
 import warnings
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
-import trimesh
+
+if TYPE_CHECKING:  # trimesh is imported where it is used: it costs 0.5 s at start-up
+    import trimesh
 
 __all__ = [
     "ObjectMesh",
     "PlacedObject",
     "UNITS",
+    "is_watertight",
     "MIN_SIZE_M",
     "MAX_SIZE_M",
     "load_object",
@@ -70,6 +73,8 @@ class ObjectMesh:
 
     def to_trimesh(self) -> trimesh.Trimesh:
         """A ``trimesh.Trimesh`` copy (float64 vertices, no reprocessing)."""
+        import trimesh
+
         return trimesh.Trimesh(self.vertices.astype(np.float64), self.faces.copy(), process=False)
 
 
@@ -108,6 +113,8 @@ class PlacedObject:
 
     def to_trimesh(self) -> trimesh.Trimesh:
         """A ``trimesh.Trimesh`` of the world-frame mesh."""
+        import trimesh
+
         return trimesh.Trimesh(self.vertices.astype(np.float64), self.faces.copy(), process=False)
 
 
@@ -137,6 +144,17 @@ def _unit_scale(longest: float, units: str, label: str) -> float:
             "or 'mm' (CLI: --object-units)."
         )
     return scale
+
+
+def is_watertight(faces: np.ndarray) -> bool:
+    """True when every edge of the triangles ``faces`` (F, 3) is shared by exactly two of them
+    (trimesh's definition of watertight, without importing trimesh)."""
+    f = np.asarray(faces, dtype=np.int64)
+    if f.ndim != 2 or f.shape[1] != 3 or len(f) == 0:
+        return False
+    edges = np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    return bool((counts == 2).all())
 
 
 def make_object(
@@ -187,6 +205,8 @@ def make_object(
         v = np.stack([v[:, 0], -v[:, 2], v[:, 1]], axis=1)
     elif up != "z":
         raise ValueError(f"up must be 'z' or 'y', got {up!r}.")
+
+    import trimesh
 
     mesh = trimesh.Trimesh(v, f.astype(np.int64), process=False)
     mesh.merge_vertices()
@@ -257,6 +277,8 @@ def load_object(
     if not os.path.isfile(path):
         raise FileNotFoundError(f"object mesh {path!r} does not exist; check the path.")
     stem = name if name is not None else os.path.splitext(os.path.basename(path))[0]
+    import trimesh
+
     try:
         loaded = trimesh.load(path, force="mesh", process=False)
     except Exception as exc:  # trimesh raises many types for bad files

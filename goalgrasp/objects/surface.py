@@ -35,14 +35,17 @@ overlap as outside.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
-import trimesh
 from scipy.spatial import cKDTree
 
 from goalgrasp._checks import check_finite
-from goalgrasp.objects.mesh import ObjectMesh, PlacedObject, surface_samples
+from goalgrasp.objects.mesh import ObjectMesh, PlacedObject, is_watertight, surface_samples
+
+if TYPE_CHECKING:  # imported where used (the exact queries): it costs 0.5 s at start-up
+    import trimesh
 
 __all__ = ["ObjectSurface", "SurfaceQuery"]
 
@@ -233,7 +236,7 @@ class ObjectSurface(torch.nn.Module):
         face_n, edge_n, vert_n, across = _pseudo_normals(v, f)
         pts, nrm, fid = surface_samples(v, f, n_samples, seed)
         self.k = int(k)
-        self.watertight = bool(trimesh.Trimesh(v, f, process=False).is_watertight)
+        self.watertight = is_watertight(f)
         as32 = lambda x: torch.as_tensor(np.asarray(x, np.float32))  # noqa: E731
         self.register_buffer("vertices", as32(v))
         self.register_buffer("faces", torch.as_tensor(f))
@@ -421,6 +424,8 @@ class ObjectSurface(torch.nn.Module):
             return self._query(points).signed_distances < 0
 
     def _trimesh(self) -> trimesh.Trimesh:
+        import trimesh
+
         key = (self.vertices.data_ptr(), self.vertices._version, self.faces._version)
         if self._mesh is None or self._mesh[0] != key:
             mesh = trimesh.Trimesh(
@@ -450,7 +455,9 @@ class ObjectSurface(torch.nn.Module):
         for a watertight mesh. Returned on the surface's device in its dtype.
         """
         flat, lead = self._exact_input(points)
-        sd = -trimesh.proximity.signed_distance(self._trimesh(), flat)
+        from trimesh.proximity import signed_distance
+
+        sd = -signed_distance(self._trimesh(), flat)
         return torch.as_tensor(sd, dtype=self.dtype, device=self.device).reshape(lead)
 
     def exact_contains(self, points: torch.Tensor | np.ndarray) -> torch.Tensor:

@@ -38,7 +38,6 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-import roma
 import torch
 
 from goalgrasp._checks import check_shape
@@ -51,6 +50,7 @@ from goalgrasp.refine.support_term import (
     support_candidates,
     support_penalty,
 )
+from goalgrasp.rotation_maps import rotmat_to_rotvec, rotvec_to_rotmat
 from goalgrasp.rotations import rot6d_to_rotmat, rotmat_to_6d
 
 __all__ = ["MNetRefineConfig", "MNetRefineResult", "refine_motions", "slerp_rotations"]
@@ -131,8 +131,8 @@ class MNetRefineResult:
 def slerp_rotations(r0: torch.Tensor, r1: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
     """(..., 3, 3) rotations ``weight`` (...) of the way from ``r0`` to ``r1`` (..., 3, 3)
     along the shortest arc (elementwise)."""
-    delta = roma.rotmat_to_rotvec(r0.transpose(-1, -2) @ r1)
-    return r0 @ roma.rotvec_to_rotmat(weight[..., None] * delta)
+    delta = rotmat_to_rotvec(r0.transpose(-1, -2) @ r1)
+    return r0 @ rotvec_to_rotmat(weight[..., None] * delta)
 
 
 def _smoothstep(x: torch.Tensor) -> torch.Tensor:

@@ -31,11 +31,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import roma
 import torch
 
 from goalgrasp.body.base import BodyModel, BodyOutput
 from goalgrasp.retarget.joint_map import JointMap
+from goalgrasp.rotation_maps import rotvec_to_rotmat
 
 __all__ = ["Calibration", "align_smplx", "calibrate", "anny_frames", "chain_targets"]
 
@@ -97,7 +97,7 @@ def align_smplx(smplx: BodyModel, betas: torch.Tensor, anny_pose: BodyOutput,
     opt = torch.optim.Adam([w], lr=0.1)
     zero = torch.zeros(1, 3, dtype=dtype)
     for _ in range(iterations):
-        rot = roma.rotvec_to_rotmat(w * free)[None]
+        rot = rotvec_to_rotmat(w * free)[None]
         joints = smplx.pose(rest, rot, zero).joints[0]
         got = joints[pairs] - joints[parents[pairs]]
         got = got / got.norm(dim=-1, keepdim=True).clamp_min(1e-9)
@@ -106,7 +106,7 @@ def align_smplx(smplx: BodyModel, betas: torch.Tensor, anny_pose: BodyOutput,
         loss.backward()
         opt.step()
     with torch.no_grad():
-        rot = roma.rotvec_to_rotmat(w * free)
+        rot = rotvec_to_rotmat(w * free)
         soles = smplx.regions.soles.to(rest.vertices.device)
         out = smplx.pose(smplx.rest(betas.to(dtype), soles), rot[None], zero)
         trans = anny_pose.joints[0, int(base[0])].clone()

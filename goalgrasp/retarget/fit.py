@@ -18,10 +18,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import roma
 import torch
 
 from goalgrasp.body.base import BodyModel
+from goalgrasp.rotation_maps import rotvec_to_rotmat
 
 __all__ = ["FitConfig", "FitResult", "fit_frames"]
 
@@ -90,7 +90,7 @@ def fit_frames(
 
     def evaluate():
         w = delta * mask
-        rot = rotations @ roma.rotvec_to_rotmat(w)
+        rot = rotations @ rotvec_to_rotmat(w)
         out = body.pose(rest, rot, translation + shift)
         return w, rot, out
 

@@ -13,13 +13,13 @@ and the object (the settling works on the right hand), then mirrored back.
 from __future__ import annotations
 
 import numpy as np
-import roma
 import torch
 
 from goalgrasp.body.base import BodyModel
 from goalgrasp.body.mirror import Reflection, mirror_pose
 from goalgrasp.objects import ObjectSurface
 from goalgrasp.refine.hand_contact import FingerSettleConfig, settle_fingers
+from goalgrasp.rotation_maps import rotmat_to_rotvec, rotvec_to_rotmat
 
 __all__ = ["TOUCH", "FADE", "settle_hand"]
 
@@ -61,13 +61,13 @@ def settle_hand(body: BodyModel, rotations: torch.Tensor, translation: torch.Ten
         settled, _ = mirror_pose(body, settled, trans_g, reflection, shape)
     joints = body.roles.ids("hand", hand)
     change = settled[0, joints] @ rotations[g, joints].transpose(-1, -2)   # (H, 3, 3)
-    log = roma.rotmat_to_rotvec(change)
+    log = rotmat_to_rotvec(change)
     frames = rotations.shape[0]
     weight = torch.ones(frames, dtype=rotations.dtype)
     for t in range(frames):
         if t < g:
             weight[t] = max(0.0, 1.0 - (g - t) / max(fade, 1))
-    blend = roma.rotvec_to_rotmat(weight[:, None, None] * log[None])        # (T, H, 3, 3)
+    blend = rotvec_to_rotmat(weight[:, None, None] * log[None])        # (T, H, 3, 3)
     out = rotations.clone()
     out[:, joints] = blend @ rotations[:, joints]
     return out

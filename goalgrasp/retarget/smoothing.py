@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import math
 
-import roma
 import torch
+
+from goalgrasp.rotation_maps import rotmat_to_unitquat, unitquat_to_rotmat
 
 __all__ = ["gaussian_kernel", "smooth_rotations", "smooth_translation"]
 
@@ -36,13 +37,13 @@ def _filter(x: torch.Tensor, kernel: torch.Tensor) -> torch.Tensor:
 
 def smooth_rotations(rotations: torch.Tensor, sigma: float = 1.0) -> torch.Tensor:
     """(T, J, 3, 3) rotations filtered over time (module docstring); sigma in frames."""
-    q = roma.rotmat_to_unitquat(rotations)
+    q = rotmat_to_unitquat(rotations)
     # Consistent signs: flip each frame's quaternion towards the previous one.
     sign = torch.ones(q.shape[:-1], dtype=q.dtype)
     dots = (q[1:] * q[:-1]).sum(-1)
     sign[1:] = torch.cumprod(torch.where(dots < 0, -1.0, 1.0).to(q.dtype), dim=0)
     q = _filter(q * sign[..., None], gaussian_kernel(sigma, q.dtype))
-    return roma.unitquat_to_rotmat(q / q.norm(dim=-1, keepdim=True))
+    return unitquat_to_rotmat(q / q.norm(dim=-1, keepdim=True))
 
 
 def smooth_translation(translation: torch.Tensor, sigma: float = 1.0) -> torch.Tensor:

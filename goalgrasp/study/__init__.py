@@ -3,11 +3,34 @@ reference motion clips with catch trials, and the aggregation of the raters' CSV
 paper's mean ± std table. See ``docs/study.md``.
 
     from goalgrasp.study import make_study, aggregate, results_table
+
+The names load on first use (PEP 562), so the command line can build its ``study`` options
+(``goalgrasp.study.cli``) without importing the renderer and the exporters.
 """
 
-from goalgrasp.study.aggregate import aggregate, results_table, write_results
-from goalgrasp.study.design import CATCH_RULE, CSV_COLUMNS, FEATURES, QUESTIONS, rater_order
-from goalgrasp.study.site import Study, make_study, study_order
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from goalgrasp.study.aggregate import aggregate, results_table, write_results
+    from goalgrasp.study.design import CATCH_RULE, CSV_COLUMNS, FEATURES, QUESTIONS, rater_order
+    from goalgrasp.study.site import Study, make_study, study_order
+
+_PUBLIC = {
+    "aggregate": "goalgrasp.study.aggregate",
+    "results_table": "goalgrasp.study.aggregate",
+    "write_results": "goalgrasp.study.aggregate",
+    "CATCH_RULE": "goalgrasp.study.design",
+    "CSV_COLUMNS": "goalgrasp.study.design",
+    "FEATURES": "goalgrasp.study.design",
+    "QUESTIONS": "goalgrasp.study.design",
+    "rater_order": "goalgrasp.study.design",
+    "Study": "goalgrasp.study.site",
+    "make_study": "goalgrasp.study.site",
+    "study_order": "goalgrasp.study.site",
+}
 
 __all__ = [
     "CATCH_RULE",
@@ -22,3 +45,15 @@ __all__ = [
     "study_order",
     "write_results",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _PUBLIC:
+        value = getattr(importlib.import_module(_PUBLIC[name]), name)
+        globals()[name] = value  # later lookups skip this function
+        return value
+    raise AttributeError(f"module 'goalgrasp.study' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_PUBLIC))

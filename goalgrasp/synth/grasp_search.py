@@ -41,13 +41,13 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import roma
 import torch
 
 from goalgrasp.body.regions import FINGERS, farthest_point_sampling
 from goalgrasp.objects.mesh import PlacedObject, sample_surface
 from goalgrasp.objects.posed import PosedSurfaces
 from goalgrasp.objects.sdf_grid import box_signed_distance
+from goalgrasp.rotation_maps import rotvec_to_rotmat
 from goalgrasp.rotations import rotation_between
 from goalgrasp.synth.hand import RightHand
 
@@ -341,7 +341,7 @@ def _search_kind(hand, sdf, support, kind, frames, normal, point, depth, approac
         mid, axis = _pinch_point(hand, flex, (opposition, abduction))
         rolls = cfg.rolls
         angles = torch.arange(count, dtype=dtype) % rolls * (2 * math.pi / rolls)
-        root = roma.rotvec_to_rotmat(normal * angles[:, None]) @ rotation_between(axis, -normal)
+        root = rotvec_to_rotmat(normal * angles[:, None]) @ rotation_between(axis, -normal)
         target = point - normal * (depth[:, None] / 2).clamp(max=0.03)
         centre = target - (root @ (mid - hand.palm_centre)[:, None])[..., 0]
         frames = root @ hand.frame.to(dtype)

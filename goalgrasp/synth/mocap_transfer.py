@@ -35,10 +35,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import roma
 import torch
 
 from goalgrasp.body.base import BodyModel
+from goalgrasp.rotation_maps import (
+    rotmat_to_rotvec,
+    rotmat_to_unitquat,
+    rotvec_to_rotmat,
+    special_procrustes,
+    unitquat_to_rotmat,
+)
 from goalgrasp.synth import mocap_plant as plant
 
 __all__ = [
@@ -148,22 +154,22 @@ def apply(rot: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
 
 def power(rotation: torch.Tensor, share: float) -> torch.Tensor:
     """(..., 3, 3) the rotation about the same axis by ``share`` of its angle."""
-    return roma.rotvec_to_rotmat(roma.rotmat_to_rotvec(rotation) * share)
+    return rotvec_to_rotmat(rotmat_to_rotvec(rotation) * share)
 
 
 def rotation_between(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """(T, 3, 3) smallest rotations taking unit vectors ``a`` to ``b`` (T, 3)."""
     axis = torch.linalg.cross(a, b)
     angle = torch.atan2(axis.norm(dim=-1), (a * b).sum(-1))
-    return roma.rotvec_to_rotmat(plant.unit(axis) * angle[:, None])
+    return rotvec_to_rotmat(plant.unit(axis) * angle[:, None])
 
 
 def neutral_pitch(rotations: torch.Tensor) -> torch.Tensor:
     """(3, 3) the part about the second axis (y) of the rotation nearest the mean of (T, 3, 3)
     rotations (the twist of their chordal mean's swing-twist decomposition about y)."""
-    mean = roma.rotmat_to_unitquat(roma.special_procrustes(rotations.mean(0)))  # x, y, z, w
+    mean = rotmat_to_unitquat(special_procrustes(rotations.mean(0)))  # x, y, z, w
     twist = mean * mean.new_tensor([0.0, 1.0, 0.0, 1.0])
-    return roma.unitquat_to_rotmat(twist / twist.norm().clamp_min(1e-9))
+    return unitquat_to_rotmat(twist / twist.norm().clamp_min(1e-9))
 
 
 def hinge_axis(a: torch.Tensor, b: torch.Tensor, c: torch.Tensor, fallback: torch.Tensor,

@@ -27,12 +27,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import roma
 import torch
 
 from goalgrasp.body.base import BodyModel
 from goalgrasp.body.limits import joint_limits
 from goalgrasp.objects.sdf_grid import box_signed_distance
+from goalgrasp.rotation_maps import rotmat_to_rotvec, rotvec_to_rotmat
 from goalgrasp.rotations import heading_angle, rotz
 from goalgrasp.synth.pose_prior import load_default_prior
 from goalgrasp.synth.walk_plan import MotionPlan
@@ -255,8 +255,8 @@ def solve_motion(
 
     yaw_start = heading_angle(start[0][0, 0])
     r_walk = rotz(as_t(plan.root_yaw) - yaw_start) @ start[0][0, 0]
-    tilt = roma.rotmat_to_rotvec(r_walk[-1].T @ goal[0][0, 0])
-    root0 = r_walk @ roma.rotvec_to_rotmat(as_t(plan.body_blend)[:, None] * tilt)
+    tilt = rotmat_to_rotvec(r_walk[-1].T @ goal[0][0, 0])
+    root0 = r_walk @ rotvec_to_rotmat(as_t(plan.body_blend)[:, None] * tilt)
     trans0 = torch.cat([as_t(plan.root_xy), as_t(plan.root_z)[:, None]], dim=1)
     trans0[0], trans0[-1] = start[1][0], goal[1][0]
 
@@ -305,7 +305,7 @@ def solve_motion(
         wrist_path = wrist_path + torch.stack(
             [torch.zeros_like(s[:, 0]), torch.zeros_like(s[:, 0]),
              lift * torch.sin(math.pi * s[:, 0])], dim=-1)
-    wrist_rot = r_on @ roma.rotvec_to_rotmat(s * roma.rotmat_to_rotvec(r_on.T @ r_goal))
+    wrist_rot = r_on @ rotvec_to_rotmat(s * rotmat_to_rotvec(r_on.T @ r_goal))
     reaching = torch.zeros(frames, dtype=dtype)
     reaching[k:] = 0.2 + 0.8 * as_t(plan.reach[k:])
     look = as_t(plan.look)
@@ -337,7 +337,7 @@ def solve_motion(
         d_root = knots @ d_root_k
         angles = angles0 + d_angles * free_frames
         rotations = limits.from_angles(angles)
-        rotations = torch.cat([(roma.rotvec_to_rotmat(d_root * edge) @ root0)[:, None],
+        rotations = torch.cat([(rotvec_to_rotmat(d_root * edge) @ root0)[:, None],
                                rotations[:, 1:]], dim=1)
         translation = trans0 + d_trans * edge
         out = body.pose(rest, rotations, translation)

@@ -33,13 +33,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import roma
 import torch
 
 from goalgrasp.body.base import BodyModel
 from goalgrasp.body.limits import joint_limits
 from goalgrasp.body.standing import standing_pose
 from goalgrasp.objects.sdf_grid import box_signed_distance
+from goalgrasp.rotation_maps import rotvec_to_rotmat
 from goalgrasp.synth.pose_prior import load_default_prior
 
 __all__ = ["WholeBodyConfig", "WholeBodyTarget", "WholeBodyResult", "solve_whole_body"]
@@ -193,7 +193,7 @@ def solve_whole_body(
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(optim, cfg.iterations, eta_min=cfg.lr / 20)
 
     def evaluate():
-        delta = roma.rotvec_to_rotmat(omega * free[None, :, None])
+        delta = rotvec_to_rotmat(omega * free[None, :, None])
         rotations = base.clone()
         rotations[:, 0] = delta[:, 0] @ base[:, 0]             # root: world-axis delta
         rotations[:, 1:] = base[:, 1:] @ delta[:, 1:]          # joints: local delta

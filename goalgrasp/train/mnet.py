@@ -40,7 +40,6 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
-import roma
 import torch
 
 from goalgrasp.body import BodyModel
@@ -58,6 +57,7 @@ from goalgrasp.features import (
     repeat_rest,
 )
 from goalgrasp.models.mnet import MNet, MNetConfig
+from goalgrasp.rotation_maps import rotmat_geodesic_distance
 from goalgrasp.rotations import rotmat_to_6d
 from goalgrasp.train.command import TrainCommand
 from goalgrasp.train.distributed import DistributedContext
@@ -190,7 +190,7 @@ class MNetTask:
             "_hand_v2v": err[..., self.hand].mean(dim=(1, 2)),
             "_feet_v2v": err[..., self.feet].mean(dim=(1, 2)),
             "_t": (out.translation - gt_dt).norm(dim=-1).mean(1),
-            "_rot": torch.rad2deg(roma.rotmat_geodesic_distance(out.rotations, gt_rot))
+            "_rot": torch.rad2deg(rotmat_geodesic_distance(out.rotations, gt_rot))
             .mean(dim=(1, 2)),
         }
 

@@ -302,3 +302,44 @@ def test_gso_object_loads(gso_dir: Path):
     assert obj.name == name and obj.watertight
     assert obj.vertices[:, 2].min() == 0.0
     np.testing.assert_allclose(obj.extents, index[name]["extents"], atol=2e-4)
+
+
+def test_is_watertight_agrees_with_trimesh():
+    from goalgrasp.objects.mesh import is_watertight
+
+    box, mug = trimesh.creation.box(), builtin_object("mug")
+    cases = [(box.vertices, box.faces, True), (box.vertices, box.faces[1:], False),
+             (box.vertices, np.concatenate([box.faces, box.faces[:1]]), False),
+             (mug.vertices, mug.faces, True)]
+    for vertices, faces, expected in cases:
+        assert trimesh.Trimesh(vertices, faces, process=False).is_watertight == expected
+        assert is_watertight(faces) == expected
+    assert not is_watertight(np.zeros((0, 3), np.int64))
+
+
+def test_builtins_are_read_back_from_the_cache(tmp_path, monkeypatch):
+    from goalgrasp.objects import builtins
+
+    monkeypatch.setenv("GOALGRASP_CACHE_DIR", str(tmp_path))
+    builtins._build.cache_clear()
+    try:
+        first = builtin_object("cup")
+        path = builtins._cache_path("cup")
+        assert path.is_file()
+        builtins._build.cache_clear()
+
+        def no_rebuild():
+            raise AssertionError("rebuilt although the cache holds it")
+
+        monkeypatch.setitem(builtins._BUILDERS, "cup", no_rebuild)
+        again = builtin_object("cup")
+        np.testing.assert_array_equal(again.vertices, first.vertices)
+        np.testing.assert_array_equal(again.faces, first.faces)
+        assert again.watertight == first.watertight and again.source == "builtin:cup"
+        monkeypatch.undo()
+        monkeypatch.setenv("GOALGRASP_CACHE_DIR", str(tmp_path))
+        path.write_bytes(b"damaged")
+        builtins._build.cache_clear()
+        np.testing.assert_array_equal(builtin_object("cup").vertices, first.vertices)
+    finally:
+        builtins._build.cache_clear()

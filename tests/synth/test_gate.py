@@ -46,6 +46,7 @@ def stood(anny_body):
     for finger in ("thumb", "index", "middle"):
         v = out.vertices[0, anny_body.regions.right_fingers[finger]]
         tips[finger] = v[(v - wrist).norm(dim=-1).argmax()].double().numpy()
+    tips["hand"] = out.vertices[0, anny_body.regions.right_hand].mean(0).double().numpy()
     return rot, trans, shape, tips
 
 
@@ -85,10 +86,10 @@ def test_thumb_not_opposing_is_refused(anny_body, stood):
     thumb, index, middle = tips["thumb"], tips["index"], tips["middle"]
     normal = np.cross(index - thumb, middle - thumb)
     normal /= np.linalg.norm(normal)
-    if normal @ (thumb - (index + middle) / 2) > 0:
+    centroid = (thumb + index + middle) / 3
+    if normal @ (tips["hand"] - centroid) < 0:  # the board lies on the side away from the hand
         normal = -normal
     # A 2 cm board whose top face passes through the three tips: they rest on one face.
-    centroid = (thumb + index + middle) / 3
     board = _box(centroid - 0.01 * normal, (0.02, 0.3, 0.3), axis=normal)
     result = _gate(anny_body, stood, board)
     assert result.metrics["opposition_cos"][0] > 0.9

@@ -48,12 +48,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import roma
 import torch
 import trimesh
 
 from goalgrasp.body.smplx import SMPLXBody, smplx_params_to_pose
 from goalgrasp.body.smplx_file import find_smplx_model
+from goalgrasp.rotation_maps import rotvec_to_rotmat
 
 __all__ = [
     "GRAB_FPS",
@@ -295,7 +295,7 @@ def _support(root: Path, table: Any) -> dict[str, np.ndarray] | None:
     except (FileNotFoundError, ValueError):
         return None
     params = table["params"]
-    rot = roma.rotvec_to_rotmat(torch.as_tensor(np.asarray(params["global_orient"][0],
+    rot = rotvec_to_rotmat(torch.as_tensor(np.asarray(params["global_orient"][0],
                                                            dtype=np.float64))).numpy()
     world = vertices @ rot + np.asarray(params["transl"][0], dtype=np.float64)
     lo, hi = world.min(0), world.max(0)
@@ -358,7 +358,7 @@ def read_grab_sequence(
     used = np.asarray(raw.vertices, dtype=np.float64)[np.unique(np.asarray(raw.faces))]
     lo, hi = used.min(0), used.max(0)
     bottom = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]])
-    rot = roma.rotvec_to_rotmat(torch.as_tensor(np.asarray(obj["global_orient"],
+    rot = rotvec_to_rotmat(torch.as_tensor(np.asarray(obj["global_orient"],
                                                            dtype=np.float64))).numpy()
     to_world = rot.swapaxes(-1, -2)  # GRAB: v_world = v @ R + t
     transl = np.asarray(obj["transl"], dtype=np.float64)

@@ -8,8 +8,7 @@ from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
-import roma
-import torch
+from scipy.spatial.transform import Rotation
 
 from goalgrasp.data.mocap.clip import (
     FOOT_ROLES,
@@ -34,10 +33,11 @@ def check_file(path: str | Path, what: str) -> Path:
 
 def euler(order: str, angles: np.ndarray) -> np.ndarray:
     """(T, k) angles in radians about the axes ``order`` (k letters; lower case = extrinsic,
-    upper case = intrinsic, as roma/scipy) -> (T, 3, 3)."""
+    upper case = intrinsic, as scipy) -> (T, 3, 3)."""
     if not order:
         return np.broadcast_to(np.eye(3), (angles.shape[0], 3, 3)).copy()
-    return roma.euler_to_rotmat(order, torch.from_numpy(np.ascontiguousarray(angles))).numpy()
+    return Rotation.from_euler(order, np.ascontiguousarray(angles).reshape(-1, len(order))
+                               ).as_matrix()
 
 
 def find_roles(names: tuple[str, ...], roles: Mapping[str, str] | None) -> dict[str, int]:
