@@ -31,7 +31,7 @@ import torch
 from tqdm import tqdm
 
 from goalgrasp._checks import check_shape
-from goalgrasp.body import BodyModel
+from goalgrasp.body import BodyModel, RestState
 from goalgrasp.features import (
     GoalContext,
     MNetFeatureConfig,
@@ -41,11 +41,11 @@ from goalgrasp.features import (
     window_inputs,
 )
 from goalgrasp.models.loading import load_trained
-from goalgrasp.models.mnet import MNet, MNetConfig
+from goalgrasp.models.mnet import MNet, MNetConfig, MNetOutput
 from goalgrasp.objects import BPSBasis, ObjectSurface, PosedSurfaces
 
 __all__ = ["DEFAULT_MNET_WEIGHTS", "STOP_REASONS", "MotionModel", "RolloutConfig", "RolloutResult",
-           "predict_frames", "rollout"]
+           "compose_frames", "predict_frames", "rollout"]
 
 #: Why a roll-out stopped (:attr:`RolloutResult.stop_reason`).
 STOP_REASONS = ("reached", "cap", "gave_up")
@@ -234,11 +234,8 @@ def rollout(
                                      shape[idx], goal.index(idx), hand, feats,
                                      past_vertices=verts[rows, hist], feet=feet)
         out = net(inputs)
-        new_rot = rot[idx, now][:, None] @ out.rotations
-        new_trans = trans[idx, now][:, None] + out.translation @ R.transpose(1, 2)
-        new_v = body.pose(repeat_rest(rest, frames, idx), new_rot.flatten(0, 1).to(body.dtype),
-                          new_trans.flatten(0, 1).to(body.dtype)).vertices.float()
-        new_v = new_v.reshape(len(idx), frames, -1, 3)
+        new_rot, new_trans, new_v = compose_frames(body, rest, idx, rot[idx, now],
+                                                   trans[idx, now], R, out)
         gd, od = _distances(new_v[:, :, hand], goal.hand[idx],
                             None if posed is None else posed[idx], cfg.goal_distance)
         at = now[:, None] + ahead
@@ -345,12 +342,9 @@ def predict_frames(
                                      past_vertices=None if hist_v is None
                                      else hist_v[:, -feats.past_frames - 1:], feet=feet)
         out = net(inputs)
-        new_r = hist_r[:, -1:] @ out.rotations
-        new_t = hist_t[:, -1:] + out.translation @ R.transpose(1, 2)
+        new_r, new_t, new_v = compose_frames(body, rest, rows, hist_r[:, -1], hist_t[:, -1], R,
+                                             out)
         step = out.translation.shape[1]
-        new_v = body.pose(repeat_rest(rest, step, rows), new_r.flatten(0, 1).to(body.dtype),
-                          new_t.flatten(0, 1).to(body.dtype)).vertices.float()
-        new_v = new_v.reshape(len(rows), step, -1, 3)
         out_r.append(new_r)
         out_t.append(new_t)
         out_v.append(new_v)
@@ -361,6 +355,40 @@ def predict_frames(
         made += step
     return (torch.cat(out_r, 1)[:, :frames], torch.cat(out_t, 1)[:, :frames],
             torch.cat(out_v, 1)[:, :frames])
+
+
+def compose_frames(
+    body: BodyModel,
+    rest: RestState,
+    rows: torch.Tensor,
+    rotations: torch.Tensor,
+    translation: torch.Tensor,
+    R: torch.Tensor,
+    out: MNetOutput,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The F frames of one MNet step in the world: its output composed with the current pose
+    (``R_f = R_c ΔR`` per joint, ``t_f = t_c + R Δt``) and skinned (the body-sample vertices).
+    The one composition of :func:`rollout`, :func:`predict_frames` and roll-out training
+    (:mod:`goalgrasp.train.mnet_rollout`).
+
+    Args:
+        body: the body backend.
+        rest: the rest state of the motions' body samples (``body.rest(shape, body_sample)``).
+        rows: (B,) LongTensor: the rows of ``rest`` of the B windows.
+        rotations: (B, J, 3, 3) current world rotations; translation: (B, 3) current root
+            position, meters.
+        R: (B, 3, 3) the current body frame (:func:`~goalgrasp.features.window_inputs`).
+        out: the network's output for the B windows (F frames).
+    Returns:
+        rotations (B, F, J, 3, 3), root positions (B, F, 3) and body-sample vertices
+        (B, F, N, 3), world frame, float32.
+    """
+    frames = out.translation.shape[1]
+    new_rot = rotations[:, None] @ out.rotations
+    new_trans = translation[:, None] + out.translation @ R.transpose(1, 2)
+    new_v = body.pose(repeat_rest(rest, frames, rows), new_rot.flatten(0, 1).to(body.dtype),
+                      new_trans.flatten(0, 1).to(body.dtype)).vertices.float()
+    return new_rot, new_trans, new_v.reshape(len(rows), frames, -1, 3)
 
 
 def _distances(hand: torch.Tensor, goal_hand: torch.Tensor, posed: PosedSurfaces | None,

@@ -38,6 +38,29 @@ one perturbation, and one equal to the current frame none, so a padded start sti
 velocity. The draw uses torch's global generator, which the trainer reseeds from
 ``(seed, epoch, rank)`` every epoch: training stays deterministic with its seed.
 
+**Roll-out truth** (``rollout_steps`` K > 1, training split; for roll-out training,
+:mod:`goalgrasp.train.mnet_rollout`): the network is run K times from a window, each step
+``step_frames`` s frames (the network's ``future_frames``) after the one before, as a
+roll-out steps, so a window also holds the truth of the steps k = 1 .. K-1: the window at
+the current frame ``c + k s`` of the same sequence. Its targets cannot be expressed in its
+body frame beforehand (in training the current frame of step k is the network's own), so
+they are the world-frame future frames: ``rollout_rotations`` (K-1, F, J, 3, 3),
+``rollout_translation`` (K-1, F, 3), ``rollout_vertices`` (K-1, F, N, 3), with contacts
+``rollout_contacts`` (K-1, F, 2) (of the true frames, each against the true frame before
+it); the future frames ``c + k s + 1 ..`` repeat the goal frame after ``g`` as any window's.
+``rollout_current`` (K,) holds the steps' current frames ``c + k s`` (sequence frame
+numbers) and ``rollout_valid`` (K-1,) whether step k is a window of its own, ``c + k s <
+g`` (the windows' own range): near the sequence end the roll-out is shorter, the later
+steps are masked out (a window is never dropped, so the windows and their order are those
+of K = 1). What step 1 builds its inputs from: ``rollout_history_rotations`` (P + 1, J, 3,
+3), ``rollout_history_translation`` (P + 1, 3), ``rollout_history_vertices`` (P + 1, N, 3),
+the window's frames from the one before the past ones to the current one, in the world and
+as the inputs saw them (with the input noise), and the goal (``rollout_goal_rotations``
+(J, 3, 3), ``rollout_goal_translation`` (3,), ``rollout_goal_vertices`` (N, 3),
+``rollout_goal_bps`` (K, 3) in the goal's body frame, ``rollout_goal_frame`` (3, 3),
+``rollout_object_centre`` (3,); :func:`rollout_goal` makes the
+:class:`~goalgrasp.features.GoalContext` back). The other keys are exactly those of K = 1.
+
 **Storage.** Windows overlap 21-fold, so the shards hold per-frame quantities (rotations,
 translations, skinned body-sample vertices in the world) and per-sequence ones (shape, goal
 BPS, object centre), and :class:`MNetWindowDataset` assembles a batch of windows from them
@@ -94,6 +117,7 @@ __all__ = [
     "MNetWindowDataset",
     "build_mnet_features",
     "collate_windows",
+    "rollout_goal",
     "sequence_frames",
     "window_targets",
 ]
@@ -155,6 +179,31 @@ def window_targets(
         "target_vertices": fut_v.float(),
         "target_hand_goal": (goal_hand[:, None] - fut_v[:, :, hand_positions]).float(),
     }
+
+
+def _stored_goal(t: dict[str, torch.Tensor], seq: torch.Tensor, last: torch.Tensor,
+                 hand: torch.Tensor) -> GoalContext:
+    """The goals of the sequences ``seq`` (B,) of a shard's tensors ``t``, whose goal (grasp)
+    frames are the rows ``last`` (B,) of its per-frame tensors; ``hand``: the right-hand
+    positions within the body sample."""
+    rot, trans, verts = t["rotations"], t["translation"], t["vertices"]
+    return GoalContext(rotations=rot[last], translation=trans[last], vertices=verts[last],
+                       hand=verts[last][:, hand], bps=t["goal_bps"][seq],
+                       frame=body_frame(rot[last, 0], trans[last])[0],
+                       object_centre=t["object_centre"][seq])
+
+
+_GOAL_KEYS = {"rollout_goal_rotations": "rotations", "rollout_goal_translation": "translation",
+              "rollout_goal_vertices": "vertices", "rollout_goal_bps": "bps",
+              "rollout_goal_frame": "frame", "rollout_object_centre": "object_centre"}
+
+
+def rollout_goal(batch: dict[str, torch.Tensor], hand_positions: torch.Tensor) -> GoalContext:
+    """The :class:`~goalgrasp.features.GoalContext` of a batch of roll-out windows (module
+    docstring: the ``rollout_goal_*`` keys; ``hand_positions`` (H,): the right-hand sample
+    within the body sample)."""
+    parts = {field: batch[key] for key, field in _GOAL_KEYS.items()}
+    return GoalContext(hand=parts["vertices"][:, hand_positions], **parts)
 
 
 # --- building the shards ---------------------------------------------------------------------
@@ -319,13 +368,28 @@ class MNetWindowDataset(ShardedSplit):
         max_cached_shards: shards kept in memory.
         noise: perturb the past frames (:class:`MNetInputNoise`; None or inactive: no noise,
             the windows are exactly those of the shards).
+        rollout_steps: K; above 1 the windows also hold the truth of K - 1 further roll-out
+            steps (module docstring, "Roll-out truth").
+        step_frames: frames between the roll-out steps' current frames (the network's
+            ``future_frames``; default the windows' ``future_frames``).
+    Raises:
+        ValueError: a folder of another kind or settings, no motion of ``split``, or
+            ``rollout_steps`` < 1 or ``step_frames`` outside 1..``future_frames``.
     """
 
     item_name = "window"
 
     def __init__(self, features_dir: str | os.PathLike[str], split: str,
                  config: MNetFeatureConfig, body: BodyModel, max_cached_shards: int = 8,
-                 noise: MNetInputNoise | None = None) -> None:
+                 noise: MNetInputNoise | None = None, rollout_steps: int = 1,
+                 step_frames: int | None = None) -> None:
+        step_frames = config.future_frames if step_frames is None else int(step_frames)
+        if int(rollout_steps) < 1:
+            raise ValueError(f"rollout_steps must be >= 1 (1: no roll-out), got {rollout_steps}.")
+        if not 1 <= step_frames <= config.future_frames:
+            raise ValueError(f"step_frames must be in 1..{config.future_frames} (the windows' "
+                             f"future_frames), got {step_frames}.")
+        self.rollout_steps, self.step_frames = int(rollout_steps), step_frames
         root = Path(features_dir)
         index = read_index(root)
         if index is None or index.get("settings", {}).get("kind") != "mnet":
@@ -366,6 +430,23 @@ class MNetWindowDataset(ShardedSplit):
         seq, cur = self._windows[k]
         return self.shard(k)["files"][int(seq[j])], int(cur[j])
 
+    def sequence_ids(self) -> list[tuple[int, int]]:
+        """(shard, sequence within it) of every sequence of the split, in storage order."""
+        return [(k, i) for k, entry in enumerate(self.shards)
+                for i in range(int(entry["sequences"]))]
+
+    def sequence(self, shard: int, number: int) -> tuple[dict[str, torch.Tensor], GoalContext]:
+        """One stored sequence up to its grasp frame (T frames, world): ``rotations``
+        (T, J, 3, 3), ``translation`` (T, 3), ``vertices`` (T, N, 3) body-sample vertices,
+        ``shape`` (S,), and its goal (a batch of one, as the windows' goal)."""
+        t = self.shard(shard)["tensors"]
+        first, count = int(t["starts"][number]), int(t["lengths"][number])
+        frames = slice(first, first + count)
+        seq = torch.tensor([number])
+        goal = _stored_goal(t, seq, torch.tensor([first + count - 1]), self.hand)
+        return ({"rotations": t["rotations"][frames], "translation": t["translation"][frames],
+                 "vertices": t["vertices"][frames], "shape": t["shape"][number]}, goal)
+
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
         return {k: v[0] for k, v in self.__getitems__([int(i)]).items()}
 
@@ -401,10 +482,7 @@ class MNetWindowDataset(ShardedSplit):
         future = torch.minimum(now[:, None] + torch.arange(1, cfg.future_frames + 1),
                                last[:, None])
         rot, trans, verts = t["rotations"], t["translation"], t["vertices"]
-        goal = GoalContext(rotations=rot[last], translation=trans[last], vertices=verts[last],
-                           hand=verts[last][:, self.hand], bps=t["goal_bps"][seq],
-                           frame=body_frame(rot[last, 0], trans[last])[0],
-                           object_centre=t["object_centre"][seq])
+        goal = _stored_goal(t, seq, last, self.hand)
         h_rot, h_trans, h_verts = rot[hist], trans[hist], verts[hist]
         if self.noise is not None:
             h_rot, h_trans, h_verts = self._perturb(hist, seq, h_rot, h_trans, h_verts,
@@ -419,7 +497,38 @@ class MNetWindowDataset(ShardedSplit):
             targets["target_contacts"] = foot_contacts(
                 verts[future], verts[before], self.feet, cfg.fps, cfg.contact_height,
                 cfg.contact_speed).float()
-        return {**inputs.to_dict(), **targets}
+        out = {**inputs.to_dict(), **targets}
+        if self.rollout_steps > 1:
+            out.update(self._rollout_truth(t, start, last, cur, h_rot, h_trans, h_verts, goal))
+        return out
+
+    def _rollout_truth(self, t: dict[str, torch.Tensor], start: torch.Tensor, last: torch.Tensor,
+                       cur: torch.Tensor, h_rot: torch.Tensor, h_trans: torch.Tensor,
+                       h_verts: torch.Tensor, goal: GoalContext) -> dict[str, torch.Tensor]:
+        """The roll-out keys (module docstring) of B windows at the current frames ``cur``
+        (B,) of sequences starting at rows ``start`` (B,) whose goal frames are rows ``last``
+        (B,); their (noisy) window frames ``h_*`` (B, P + 1, ...) and goals."""
+        cfg = self.config
+        steps = torch.arange(self.rollout_steps)
+        current = cur[:, None] + self.step_frames * steps  # (B, K) sequence frame numbers
+        grasp = (last - start)[:, None]
+        later = start[:, None] + current[:, 1:]
+        future = torch.minimum(later[..., None] + torch.arange(1, cfg.future_frames + 1),
+                               last[:, None, None])
+        rot, trans, verts = t["rotations"], t["translation"], t["vertices"]
+        out = {"rollout_rotations": rot[future], "rollout_translation": trans[future],
+               "rollout_vertices": verts[future], "rollout_current": current,
+               "rollout_valid": current[:, 1:] < grasp,
+               "rollout_history_rotations": h_rot, "rollout_history_translation": h_trans,
+               "rollout_history_vertices": h_verts}
+        out.update({key: getattr(goal, field) for key, field in _GOAL_KEYS.items()})
+        if cfg.contacts:
+            before = torch.cat([torch.minimum(later, last[:, None])[..., None],
+                                future[..., :-1]], dim=-1)
+            out["rollout_contacts"] = foot_contacts(
+                verts[future], verts[before], self.feet, cfg.fps, cfg.contact_height,
+                cfg.contact_speed).float()
+        return out
 
     @torch.no_grad()
     def _perturb(self, hist: torch.Tensor, seq: torch.Tensor, rot: torch.Tensor,

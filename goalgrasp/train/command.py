@@ -117,9 +117,13 @@ class TrainCommand:
             cleanup_distributed(ctx)
         if ctx.is_main and config.train.progress:
             last = result.history[-1] if result.history else {}
-            sys.stderr.write(f"{self.label}: {len(result.history)} epochs, best vertex error "
-                             f"{result.best_metric} cm (epoch {result.best_epoch}), last "
-                             f"{last.get('val_vertex_error')}; checkpoints in "
+            monitor = config.train.monitor
+            if hasattr(config, "resolved"):
+                monitor = config.resolved().train.monitor
+            sys.stderr.write(f"{self.label}: {len(result.history)} epochs, best "
+                             f"{monitor.replace('_', ' ')} {result.best_metric} (epoch "
+                             f"{result.best_epoch}), last {last.get('val_' + monitor)}; "
+                             "checkpoints in "
                              f"{result.best.parent}\n")
         return 0
 

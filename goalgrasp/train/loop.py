@@ -265,6 +265,7 @@ class Trainer:
         cfg = self.config
         model.train()
         sums: dict[str, float] = {}
+        counts: dict[str, int] = {}
         count = 0
         total = len(loader) if cfg.max_steps_per_epoch is None else min(
             len(loader), cfg.max_steps_per_epoch)
@@ -286,12 +287,14 @@ class Trainer:
             terms = {"loss": float(loss.detach()), **terms}
             for k, v in terms.items():
                 sums[k] = sums.get(k, 0.0) + v
+                counts[k] = counts.get(k, 0) + 1
             count += 1
             bar.set_postfix(loss=f"{terms['loss']:.4f}")
             if writer is not None and step % cfg.log_every == 0:
                 for k, v in terms.items():
                     writer.add_scalar(f"train/{k}", v, epoch * total + step)
-        return {k: v / max(1, count) for k, v in sums.items()}, count
+        # a term some batches lack (e.g. MNet's roll-out loss): the mean over those with it
+        return {k: v / counts[k] for k, v in sums.items()}, count
 
     def _write(self, model, optimizer, scheduler, epoch, best, history, improved, early):
         ckpt = self._checkpoint(model, optimizer, scheduler, epoch, best, history,

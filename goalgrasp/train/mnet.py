@@ -20,13 +20,25 @@ noise on the training windows' past frames (``noise``, :class:`MNetInputNoise`;
 both (``model_config``, ``extra["features"]``, ``extra["noise"]``); one without the keys
 loads with them off, as it was trained.
 
+Roll-out training (scheduled sampling, issue 15; :mod:`goalgrasp.train.mnet_rollout`,
+``MNetTrainConfig.rollout``, ``--rollout-steps K`` (3; 0 turns it off), ``--rollout-share``,
+``--rollout-start``, ``--rollout-ramp``): a share of the batches, ramped over the epochs, runs
+the network K steps on its own frames, each step's loss against the true frames at that offset;
+the validation roll-out (``--rollout-val-sequences``, ``--rollout-val-seconds``) adds the drift
+metrics ``rollout_*`` to every epoch's validation, and ``--select
+vertex_error|rollout_vertex_error`` picks the metric that chooses ``best.pt`` (it is the
+trainer's ``monitor``: also the learning-rate schedule's and early stopping's). Stored as
+``extra["rollout"]``; a checkpoint without it was trained without roll-outs and loads as
+before.
+
 The output layer starts at the training targets' mean and scale (``MNet.init_output``).
 
 Validation (F predicted frames, mean over frames and windows): ``vertex_error`` (body-sample
 V2V, cm; the early-stopping metric), ``hand_vertex_error`` and ``feet_vertex_error`` (cm),
 ``translation_error`` (root, cm), ``rotation_error`` (mean joint geodesic angle, degrees),
 ``hand_offset_error`` (cm, attention-weighted L1 like the loss), with contacts
-``contact_error`` (mean absolute error of the predicted contacts, in [0, 1]) and ``loss``.
+``contact_error`` (mean absolute error of the predicted contacts, in [0, 1]) and ``loss``;
+with the validation roll-out the ``rollout_*`` drift metrics (:class:`RolloutValidation`).
 
 Command line (``goalgrasp train mnet``, or what ``torchrun`` launches)::
 
@@ -53,6 +65,7 @@ from goalgrasp.data.mnet_set import (
 from goalgrasp.features import (
     MNetFeatureConfig,
     WindowInputs,
+    foot_positions,
     interaction_attention,
     region_positions,
     repeat_rest,
@@ -62,6 +75,12 @@ from goalgrasp.rotations import rotmat_to_6d
 from goalgrasp.train.command import TrainCommand
 from goalgrasp.train.distributed import DistributedContext
 from goalgrasp.train.loop import TrainConfig, Trainer, TrainResult
+from goalgrasp.train.mnet_rollout import (
+    SELECT_METRICS,
+    MNetRolloutTraining,
+    RolloutState,
+    RolloutValidation,
+)
 from goalgrasp.train.options import ConfigOption
 from goalgrasp.train.prepare import PathLike, checkpoint_meta, prepare_run
 
@@ -112,6 +131,11 @@ class MNetTrainConfig:
     """Window settings; new runs give and predict the foot contacts."""
     noise: MNetInputNoise = field(default_factory=MNetInputNoise)
     """Noise on the training windows' past frames."""
+    rollout: MNetRolloutTraining = field(default_factory=MNetRolloutTraining)
+    """Roll-out training (scheduled sampling) and the validation roll-out."""
+    select: str = "vertex_error"
+    """Validation metric that picks best.pt, vertex_error or rollout_vertex_error (it becomes
+    train.monitor: also the learning-rate schedule's and early stopping's)."""
     body_model: str = "anny"
     """Body backend the data was made for."""
     device: str | None = None
@@ -122,6 +146,29 @@ class MNetTrainConfig:
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
+    def resolved(self) -> MNetTrainConfig:
+        """This config checked, with ``train.monitor`` set from ``select``.
+
+        Raises:
+            ValueError: a bad roll-out value, an unknown ``select``, ``select`` and
+                ``train.monitor`` both set and different, or a roll-out metric selected
+                without the validation roll-out.
+        """
+        self.rollout.check()
+        if self.select not in SELECT_METRICS:
+            raise ValueError(f"--select must be one of {', '.join(SELECT_METRICS)}, got "
+                             f"{self.select!r}.")
+        monitor = self.train.monitor
+        if self.select != "vertex_error":
+            if monitor not in ("vertex_error", self.select):
+                raise ValueError(f"--select {self.select} and --monitor {monitor} disagree; "
+                                 "pass one of them.")
+            monitor = self.select
+        if monitor.startswith("rollout_") and self.rollout.val_sequences == 0:
+            raise ValueError(f"selecting {monitor} needs the validation roll-out; set "
+                             "--rollout-val-sequences above 0.")
+        return dataclasses.replace(self, train=dataclasses.replace(self.train, monitor=monitor))
+
 
 class MNetTask:
     """MNet's losses and validation metrics (module docstring) for :class:`Trainer`.
@@ -130,11 +177,26 @@ class MNetTask:
         body: the body backend (its ``regions`` name the vertices); moved to ``device``.
         loss: loss weights.
         device: where batches live.
+        rollout: roll-out training (None or inactive: teacher forcing only, the old loss).
+            Batches need the roll-out truth of as many steps
+            (``MNetWindowDataset(rollout_steps=...)``).
+        features: the window settings (with ``rollout``: the fed-back inputs are built with
+            them).
+        validation: the validation roll-out, or None.
     """
 
-    def __init__(self, body: BodyModel, loss: MNetLossConfig, device: torch.device) -> None:
+    def __init__(self, body: BodyModel, loss: MNetLossConfig, device: torch.device,
+                 rollout: MNetRolloutTraining | None = None,
+                 features: MNetFeatureConfig | None = None,
+                 validation: RolloutValidation | None = None) -> None:
+        if rollout is not None and rollout.active and features is None:
+            raise ValueError("roll-out training needs the window settings (features).")
         self.body = body.to(device)
         self.cfg = loss
+        self.rollout = rollout if rollout is not None and rollout.active else None
+        self.features = features
+        self.validation = validation
+        self.feet_pairs = tuple(f.to(device) for f in foot_positions(body))
         self.ids = body.regions.body_sample.to(device)
         self.hand = region_positions(body, body.regions.right_hand_sample).to(device)
         feet = torch.cat([body.regions.right_foot, body.regions.left_foot])
@@ -156,6 +218,10 @@ class MNetTask:
         return out, rot, trans, verts.reshape(batch_size, frames, -1, 3)
 
     def _terms(self, model, batch) -> dict[str, torch.Tensor]:
+        return self._step(model, batch)[0]
+
+    def _step(self, model, batch) -> tuple[dict[str, torch.Tensor], Any]:
+        """The loss terms of one step on ``batch`` and the network's output."""
         c = self.cfg
         out, rot, trans, verts = self.predict(model, batch)
         frames = out.translation.shape[1]
@@ -192,7 +258,7 @@ class MNetTask:
             "_t": (out.translation - gt_dt).norm(dim=-1).mean(1),
             "_rot": torch.rad2deg(roma.rotmat_geodesic_distance(out.rotations, gt_rot))
             .mean(dim=(1, 2)),
-        }
+        }, out
 
     def _total(self, terms: dict[str, torch.Tensor]) -> torch.Tensor:
         c = self.cfg
@@ -203,9 +269,47 @@ class MNetTask:
                 + c.contacts * terms.get("contacts", 0.0))
 
     def loss(self, model, batch, epoch):
-        terms = self._terms(model, batch)
-        return self._total(terms), {k: float(v.detach()) for k, v in terms.items()
-                                    if not k.startswith("_")}
+        """The batch's loss and its terms (those of step 0); a rolled-out batch (module
+        docstring of :mod:`~goalgrasp.train.mnet_rollout`) averages the K steps' losses and
+        also logs ``rollout_loss`` and ``rollout_steps``; with roll-out training every batch
+        logs ``rollout_batches`` (1 rolled out, 0 not)."""
+        terms, out = self._step(model, batch)
+        total = self._total(terms)
+        logs = {k: float(v.detach()) for k, v in terms.items() if not k.startswith("_")}
+        ro = self.rollout
+        if ro is None:
+            return total, logs
+        share = ro.share_at(epoch)
+        rolled = share > 0 and float(torch.rand(())) < share
+        logs["rollout_batches"] = float(rolled)
+        if not rolled:
+            return total, logs
+        later = self._rollout_losses(model, batch, out, ro.steps)
+        if later:
+            logs["rollout_loss"] = float(torch.stack(later).mean().detach())
+        logs["rollout_steps"] = float(1 + len(later))
+        return torch.stack([total, *later]).mean(), logs
+
+    def _rollout_losses(self, model, batch, out, steps: int) -> list[torch.Tensor]:
+        """The losses of roll-out steps 1 .. ``steps`` - 1 from step 0's output ``out``."""
+        if "rollout_valid" not in batch or batch["rollout_valid"].shape[1] < steps - 1:
+            raise ValueError(f"a {steps}-step roll-out needs windows with the truth of {steps} "
+                             "steps (MNetWindowDataset(rollout_steps=...)).")
+        with torch.no_grad():
+            rest = self.body.rest(batch["shape"].to(self.body.dtype), self.ids)
+        state = RolloutState.start(batch)
+        losses = []
+        for k in range(1, steps):
+            state = state.advance(self.body, rest, out)
+            keep = batch["rollout_valid"][state.rows, k - 1]
+            if int(keep.sum()) < 2:  # BatchNorm needs two rows
+                break
+            state = state.select(keep)
+            step = state.step_batch(batch, k, self.hand, self.feet_pairs,
+                                    self.features)
+            terms, out = self._step(model, step)
+            losses.append(self._total(terms))
+        return losses
 
     def validate(self, model, loader) -> dict[str, float]:
         sums: dict[str, float] = {}
@@ -228,7 +332,10 @@ class MNetTask:
             for k, v in values.items():
                 sums[k] = sums.get(k, 0.0) + v
             count += n
-        return {k: v / max(1, count) for k, v in sums.items()}
+        metrics = {k: v / max(1, count) for k, v in sums.items()}
+        if self.validation is not None:
+            metrics.update(self.validation(model, self.body))
+        return metrics
 
 
 @torch.no_grad()
@@ -287,12 +394,15 @@ def train_mnet(data_dir: PathLike, out_dir: PathLike, config: MNetTrainConfig | 
     Raises:
         ValueError: no usable motion, or no validation split (the corpus must hold both).
     """
-    config = config or MNetTrainConfig()
+    config = (config or MNetTrainConfig()).resolved()
     run = prepare_run(config, data_dir, out_dir, build_mnet_features, features_dir=features_dir,
                       gso_dir=gso_dir, body=body, ctx=ctx)
     body, ctx = run.body, run.ctx
+    ro = config.rollout
     train_set = MNetWindowDataset(run.features, "train", config.features, body,
-                                  noise=config.noise)
+                                  noise=config.noise,
+                                  rollout_steps=ro.steps if ro.active else 1,
+                                  step_frames=config.model.future_frames)
     val_set = MNetWindowDataset(run.features, "validation", config.features, body)
     bps = train_set.bps()
     torch.manual_seed(config.train.seed)
@@ -301,7 +411,11 @@ def train_mnet(data_dir: PathLike, out_dir: PathLike, config: MNetTrainConfig | 
                                          config.output_stat_windows, config.train.seed))
     meta = checkpoint_meta("mnet", model.config.to_dict(), body, bps, config, frame="body")
     meta["extra"]["noise"] = config.noise.to_dict()
-    task = MNetTask(body, config.loss, ctx.device)
+    meta["extra"]["rollout"] = ro.to_dict()
+    validation = None if ro.val_sequences == 0 else RolloutValidation(
+        val_set, bps, config.features, ro.val_sequences, ro.val_seconds, ctx.device)
+    task = MNetTask(body, config.loss, ctx.device, rollout=ro, features=config.features,
+                    validation=validation)
     trainer = Trainer(model=model, task=task, train_set=train_set, val_set=val_set,
                       out_dir=run.out, config=config.train, checkpoint_meta=meta, ctx=ctx,
                       collate=collate_windows)
@@ -324,7 +438,14 @@ MNET_COMMAND = TrainCommand(
              ConfigOption("noise.enabled", flag="--no-input-noise", help="train without "
                           "noise on the windows' past frames"),
              ConfigOption("noise.rotation", flag="--noise-rotation"),
-             ConfigOption("noise.translation", flag="--noise-translation")),
+             ConfigOption("noise.translation", flag="--noise-translation"),
+             ConfigOption("rollout.steps", flag="--rollout-steps"),
+             ConfigOption("rollout.share", flag="--rollout-share"),
+             ConfigOption("rollout.start_epoch", flag="--rollout-start"),
+             ConfigOption("rollout.ramp_epochs", flag="--rollout-ramp"),
+             ConfigOption("rollout.val_sequences", flag="--rollout-val-sequences"),
+             ConfigOption("rollout.val_seconds", flag="--rollout-val-seconds"),
+             ConfigOption("select")),
     train=train_mnet)
 
 
