@@ -73,7 +73,7 @@ from goalgrasp.features import (
 from goalgrasp.models.mnet import MNet, MNetConfig
 from goalgrasp.rotations import rotmat_to_6d
 from goalgrasp.train.command import TrainCommand
-from goalgrasp.train.distributed import DistributedContext
+from goalgrasp.train.distributed import DistributedContext, unwrap
 from goalgrasp.train.loop import TrainConfig, Trainer, TrainResult
 from goalgrasp.train.mnet_rollout import (
     SELECT_METRICS,
@@ -297,6 +297,11 @@ class MNetTask:
                              "steps (MNetWindowDataset(rollout_steps=...)).")
         with torch.no_grad():
             rest = self.body.rest(batch["shape"].to(self.body.dtype), self.ids)
+        # The later steps call the module itself, not its DistributedDataParallel wrapper: a
+        # DDP forward syncs the BatchNorm buffers across processes (a collective), and the
+        # processes roll out different batches and numbers of steps. Their gradients still
+        # reach the parameters, whose hooks DDP reduces once in the one backward.
+        net = unwrap(model)
         state = RolloutState.start(batch)
         losses = []
         for k in range(1, steps):
@@ -307,7 +312,7 @@ class MNetTask:
             state = state.select(keep)
             step = state.step_batch(batch, k, self.hand, self.feet_pairs,
                                     self.features)
-            terms, out = self._step(model, step)
+            terms, out = self._step(net, step)
             losses.append(self._total(terms))
         return losses
 

@@ -9,6 +9,10 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 import torch
@@ -42,6 +46,7 @@ from tests.models.test_mnet import FEATS, TINY, make_motion
 CFEATS = dataclasses.replace(FEATS, contacts=True)
 FRAMES = 40  # per sequence: the grasp at frame 39, windows at 0..38
 STEP = 5  # a 5-frame network: steps 5 frames apart
+ROOT = Path(__file__).resolve().parents[2]
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 
@@ -259,6 +264,26 @@ def test_a_three_step_run_logs_the_rollout_metric_selects_by_it_and_resumes(data
     a = model.net(WindowInputs.from_dict(batch))
     b = older.net(WindowInputs.from_dict(batch))
     assert torch.equal(a.translation, b.translation) and torch.equal(a.rotations, b.rotations)
+
+
+def test_two_processes_roll_out_different_batches_without_hanging(data, tmp_path):
+    """DDP (gloo): each process draws its own rolled-out batches (share 0.5) and may stop a
+    roll-out early; the later steps bypass the wrapper, so no collective is left waiting."""
+    out = tmp_path / "ddp"
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    args = ["--data", str(data / "motions"), "--out", str(out), "--features",
+            str(data / "ddp_features"), "--epochs", "2", "--max-steps", "3", "--batch-size", "4",
+            "--width", "32", "--blocks", "1", "--frame-width", "16", "--future-frames", "5",
+            "--rollout-steps", "3", "--rollout-start", "0", "--rollout-ramp", "0",
+            "--rollout-share", "0.5", "--rollout-val-sequences", "1", "--device", "cpu",
+            "--quiet"]
+    res = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--standalone",
+                          "--nproc_per_node", "2", "-m", "goalgrasp.train.mnet", *args],
+                         cwd=ROOT, capture_output=True, env=env, timeout=240)
+    assert res.returncode == 0, res.stderr.decode()[-3000:]
+    history = json.loads((out / "history.json").read_text())
+    assert [r["world_size"] for r in history] == [2, 2]
+    assert all("val_rollout_vertex_error" in r for r in history)
 
 
 @pytest.mark.parametrize("flags, message", [
