@@ -26,40 +26,12 @@ With ``MNetFeatureConfig.contacts``: the input ``past_contacts`` (P, 2) and the 
 ``target_contacts`` (F, 2), the foot contacts (:func:`goalgrasp.features.foot_contacts`) of
 the past and the future frames, each measured against the frame before it.
 
-**Input noise** (:class:`MNetInputNoise`, training split only; our addition, issue 15): a
-roll-out feeds the network its own, imperfect frames, so training may perturb the frames of
-a window *before* the current one: each joint rotation (the root's too) by a random rotation
-(rotation vector ~ N(0, ``rotation``^2) per axis, radians) and the root position by
-N(0, ``translation``^2) per axis (meters); their body-sample vertices are skinned again, so
-the past pose, translation, the velocities and the past contacts all follow from the
-perturbed frames. The current frame, hence the body frame, the targets and the composition
-of the predictions, is untouched. A frame repeated in the window (the start padding) gets
-one perturbation, and one equal to the current frame none, so a padded start still has zero
-velocity. The draw uses torch's global generator, which the trainer reseeds from
-``(seed, epoch, rank)`` every epoch: training stays deterministic with its seed.
+**Input noise** (:class:`~goalgrasp.data.mnet_noise.MNetInputNoise`, training split only;
+issue 15): the frames before the current one perturbed (:mod:`goalgrasp.data.mnet_noise`).
 
-**Roll-out truth** (``rollout_steps`` K > 1, training split; for roll-out training,
-:mod:`goalgrasp.train.mnet_rollout`): the network is run K times from a window, each step
-``step_frames`` s frames (the network's ``future_frames``) after the one before, as a
-roll-out steps, so a window also holds the truth of the steps k = 1 .. K-1: the window at
-the current frame ``c + k s`` of the same sequence. Its targets cannot be expressed in its
-body frame beforehand (in training the current frame of step k is the network's own), so
-they are the world-frame future frames: ``rollout_rotations`` (K-1, F, J, 3, 3),
-``rollout_translation`` (K-1, F, 3), ``rollout_vertices`` (K-1, F, N, 3), with contacts
-``rollout_contacts`` (K-1, F, 2) (of the true frames, each against the true frame before
-it); the future frames ``c + k s + 1 ..`` repeat the goal frame after ``g`` as any window's.
-``rollout_current`` (K,) holds the steps' current frames ``c + k s`` (sequence frame
-numbers) and ``rollout_valid`` (K-1,) whether step k is a window of its own, ``c + k s <
-g`` (the windows' own range): near the sequence end the roll-out is shorter, the later
-steps are masked out (a window is never dropped, so the windows and their order are those
-of K = 1). What step 1 builds its inputs from: ``rollout_history_rotations`` (P + 1, J, 3,
-3), ``rollout_history_translation`` (P + 1, 3), ``rollout_history_vertices`` (P + 1, N, 3),
-the window's frames from the one before the past ones to the current one, in the world and
-as the inputs saw them (with the input noise), and the goal (``rollout_goal_rotations``
-(J, 3, 3), ``rollout_goal_translation`` (3,), ``rollout_goal_vertices`` (N, 3),
-``rollout_goal_bps`` (K, 3) in the goal's body frame, ``rollout_goal_frame`` (3, 3),
-``rollout_object_centre`` (3,); :func:`rollout_goal` makes the
-:class:`~goalgrasp.features.GoalContext` back). The other keys are exactly those of K = 1.
+**Roll-out truth** (``rollout_steps`` K > 1, training split; issue 15): the truth of K - 1
+further steps for roll-out training (:mod:`goalgrasp.data.mnet_steps`); the other keys are
+exactly those of K = 1.
 
 **Storage.** Windows overlap 21-fold, so the shards hold per-frame quantities (rotations,
 translations, skinned body-sample vertices in the world) and per-sequence ones (shape, goal
@@ -74,18 +46,17 @@ from __future__ import annotations
 import os
 import warnings
 from collections.abc import Sequence as SequenceABC
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import roma
 import torch
 from tqdm import tqdm
 
-from goalgrasp._config import DictConfig
 from goalgrasp.body import BodyModel
 from goalgrasp.data.gnet_set import regions_digest
+from goalgrasp.data.mnet_noise import MNetInputNoise, perturb_history
+from goalgrasp.data.mnet_steps import rollout_goal, rollout_truth
 from goalgrasp.data.sequence import Sequence, load_sequence, resolve_object
 from goalgrasp.data.shards import (
     ShardedSplit,
@@ -105,7 +76,6 @@ from goalgrasp.features import (
     object_centre_local,
     points_to_frame,
     region_positions,
-    repeat_rest,
     window_inputs,
 )
 from goalgrasp.objects import BPSBasis
@@ -126,26 +96,6 @@ __all__ = [
 MNET_FEATURES_VERSION = 1
 _FRAME_KEYS = ("rotations", "translation", "vertices")
 _SEQ_KEYS = ("shape", "goal_bps", "object_centre", "starts", "lengths")
-
-
-@dataclass
-class MNetInputNoise(DictConfig):
-    """Noise on the frames before the current one in training windows (module docstring).
-
-    The defaults, about 1.5 degrees of rotation per joint and 0.9 cm of root position on
-    average, are of the order of the shipped network's one-step errors (1.2 degrees, 1 cm).
-    """
-
-    enabled: bool = True
-    """Perturb the training windows' past frames (the validation ones never)."""
-    rotation: float = 0.015
-    """Standard deviation of each rotation-vector component, radians."""
-    translation: float = 0.005
-    """Standard deviation of each root position component, meters."""
-
-    @property
-    def active(self) -> bool:
-        return self.enabled and (self.rotation > 0 or self.translation > 0)
 
 
 # --- windows ---------------------------------------------------------------------------------
@@ -191,19 +141,6 @@ def _stored_goal(t: dict[str, torch.Tensor], seq: torch.Tensor, last: torch.Tens
                        hand=verts[last][:, hand], bps=t["goal_bps"][seq],
                        frame=body_frame(rot[last, 0], trans[last])[0],
                        object_centre=t["object_centre"][seq])
-
-
-_GOAL_KEYS = {"rollout_goal_rotations": "rotations", "rollout_goal_translation": "translation",
-              "rollout_goal_vertices": "vertices", "rollout_goal_bps": "bps",
-              "rollout_goal_frame": "frame", "rollout_object_centre": "object_centre"}
-
-
-def rollout_goal(batch: dict[str, torch.Tensor], hand_positions: torch.Tensor) -> GoalContext:
-    """The :class:`~goalgrasp.features.GoalContext` of a batch of roll-out windows (module
-    docstring: the ``rollout_goal_*`` keys; ``hand_positions`` (H,): the right-hand sample
-    within the body sample)."""
-    parts = {field: batch[key] for key, field in _GOAL_KEYS.items()}
-    return GoalContext(hand=parts["vertices"][:, hand_positions], **parts)
 
 
 # --- building the shards ---------------------------------------------------------------------
@@ -485,8 +422,9 @@ class MNetWindowDataset(ShardedSplit):
         goal = _stored_goal(t, seq, last, self.hand)
         h_rot, h_trans, h_verts = rot[hist], trans[hist], verts[hist]
         if self.noise is not None:
-            h_rot, h_trans, h_verts = self._perturb(hist, seq, h_rot, h_trans, h_verts,
-                                                    t["shape"][seq])
+            h_rot, h_trans, h_verts = perturb_history(
+                self.noise, self.body, cfg.contacts, self.feet, hist, seq, h_rot, h_trans,
+                h_verts, t["shape"][seq])
         inputs, R, origin = window_inputs(h_rot[:, 1:], h_trans[:, 1:], h_verts[:, -2],
                                           h_verts[:, -1], t["shape"][seq], goal, self.hand, cfg,
                                           past_vertices=h_verts, feet=self.feet)
@@ -499,83 +437,9 @@ class MNetWindowDataset(ShardedSplit):
                 cfg.contact_speed).float()
         out = {**inputs.to_dict(), **targets}
         if self.rollout_steps > 1:
-            out.update(self._rollout_truth(t, start, last, cur, h_rot, h_trans, h_verts, goal))
+            out.update(rollout_truth(t, start, last, cur, (h_rot, h_trans, h_verts), goal,
+                                     self.rollout_steps, self.step_frames, cfg, self.feet))
         return out
-
-    def _rollout_truth(self, t: dict[str, torch.Tensor], start: torch.Tensor, last: torch.Tensor,
-                       cur: torch.Tensor, h_rot: torch.Tensor, h_trans: torch.Tensor,
-                       h_verts: torch.Tensor, goal: GoalContext) -> dict[str, torch.Tensor]:
-        """The roll-out keys (module docstring) of B windows at the current frames ``cur``
-        (B,) of sequences starting at rows ``start`` (B,) whose goal frames are rows ``last``
-        (B,); their (noisy) window frames ``h_*`` (B, P + 1, ...) and goals."""
-        cfg = self.config
-        steps = torch.arange(self.rollout_steps)
-        current = cur[:, None] + self.step_frames * steps  # (B, K) sequence frame numbers
-        grasp = (last - start)[:, None]
-        later = start[:, None] + current[:, 1:]
-        future = torch.minimum(later[..., None] + torch.arange(1, cfg.future_frames + 1),
-                               last[:, None, None])
-        rot, trans, verts = t["rotations"], t["translation"], t["vertices"]
-        out = {"rollout_rotations": rot[future], "rollout_translation": trans[future],
-               "rollout_vertices": verts[future], "rollout_current": current,
-               "rollout_valid": current[:, 1:] < grasp,
-               "rollout_history_rotations": h_rot, "rollout_history_translation": h_trans,
-               "rollout_history_vertices": h_verts}
-        out.update({key: getattr(goal, field) for key, field in _GOAL_KEYS.items()})
-        if cfg.contacts:
-            before = torch.cat([torch.minimum(later, last[:, None])[..., None],
-                                future[..., :-1]], dim=-1)
-            out["rollout_contacts"] = foot_contacts(
-                verts[future], verts[before], self.feet, cfg.fps, cfg.contact_height,
-                cfg.contact_speed).float()
-        return out
-
-    @torch.no_grad()
-    def _perturb(self, hist: torch.Tensor, seq: torch.Tensor, rot: torch.Tensor,
-                 trans: torch.Tensor, verts: torch.Tensor, shapes: torch.Tensor
-                 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """The window frames ``hist`` (B, P + 1) (rotations (B, P + 1, J, 3, 3), root positions
-        (B, P + 1, 3), body-sample vertices (B, P + 1, N, 3), world; of the sequences ``seq``
-        (B,) whose shapes are ``shapes`` (B, S)) with the input noise (module docstring) on all
-        but the current, last one. The vertices the inputs read are skinned again: all of
-        the frame before the current (velocities) and, with contacts, the feet of the earlier
-        ones; the others keep their stored positions."""
-        cfg, body = self.noise, self.body
-        batch, slots, joints = rot.shape[:3]
-        rv = torch.randn(batch, slots, joints, 3) * cfg.rotation
-        dt = torch.randn(batch, slots, 3) * cfg.translation
-        rv[:, -1], dt[:, -1] = 0.0, 0.0
-        for k in range(slots - 2, -1, -1):  # a repeated frame: one perturbation
-            same = hist[:, k] == hist[:, k + 1]
-            rv[same, k], dt[same, k] = rv[same, k + 1], dt[same, k + 1]
-        moved = (rv.flatten(2).abs().amax(-1) > 0) | (dt.abs().amax(-1) > 0)
-        rot = torch.where(moved[..., None, None, None], rot @ roma.rotvec_to_rotmat(rv), rot)
-        trans = trans + dt
-        verts = verts.clone()
-        dev, dtype = body.device, body.dtype
-        unique, rows = torch.unique(seq, return_inverse=True)
-        first = torch.zeros(len(unique), dtype=torch.long).scatter_(
-            0, rows, torch.arange(batch))
-        sample = body.regions.body_sample.to(dev)
-        feet = torch.cat(self.feet)
-        parts = [(slots - 2, sample, slice(None))]  # the frame before the current: all
-        if self.config.contacts and slots > 2:
-            parts.append((slice(0, slots - 2), sample[feet.to(dev)], feet))
-        for slot, ids, cols in parts:
-            r, t = rot[:, slot], trans[:, slot]
-            times = 1 if isinstance(slot, int) else r.shape[1]
-            rest = repeat_rest(body.rest(shapes[first].to(dev, dtype), ids), times,
-                               rows.to(dev))
-            posed = body.pose(rest, r.reshape(-1, joints, 3, 3).to(dev, dtype),
-                              t.reshape(-1, 3).to(dev, dtype)).vertices.float().cpu()
-            posed = posed.reshape(batch, times, -1, 3)
-            keep = moved[:, slot].reshape(batch, times)[..., None, None]
-            # A copy: written back in place, a view of ``verts`` may overlap its target.
-            view = verts[:, slot].reshape(batch, times, verts.shape[2], 3).clone()
-            view[:, :, cols] = torch.where(keep, posed, view[:, :, cols])
-            verts[:, slot] = view.reshape(verts[:, slot].shape)
-        return rot, trans, verts
-
 
 def collate_windows(items: dict[str, torch.Tensor] | list[dict[str, torch.Tensor]]
                     ) -> dict[str, torch.Tensor]:
