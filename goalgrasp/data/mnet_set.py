@@ -26,17 +26,12 @@ With ``MNetFeatureConfig.contacts``: the input ``past_contacts`` (P, 2) and the 
 ``target_contacts`` (F, 2), the foot contacts (:func:`goalgrasp.features.foot_contacts`) of
 the past and the future frames, each measured against the frame before it.
 
-**Input noise** (:class:`MNetInputNoise`, training split only; our addition, issue 15): a
-roll-out feeds the network its own, imperfect frames, so training may perturb the frames of
-a window *before* the current one: each joint rotation (the root's too) by a random rotation
-(rotation vector ~ N(0, ``rotation``^2) per axis, radians) and the root position by
-N(0, ``translation``^2) per axis (meters); their body-sample vertices are skinned again, so
-the past pose, translation, the velocities and the past contacts all follow from the
-perturbed frames. The current frame, hence the body frame, the targets and the composition
-of the predictions, is untouched. A frame repeated in the window (the start padding) gets
-one perturbation, and one equal to the current frame none, so a padded start still has zero
-velocity. The draw uses torch's global generator, which the trainer reseeds from
-``(seed, epoch, rank)`` every epoch: training stays deterministic with its seed.
+**Input noise** (:class:`~goalgrasp.data.mnet_noise.MNetInputNoise`, training split only;
+issue 15): the frames before the current one perturbed (:mod:`goalgrasp.data.mnet_noise`).
+
+**Roll-out truth** (``rollout_steps`` K > 1, training split; issue 15): the truth of K - 1
+further steps for roll-out training (:mod:`goalgrasp.data.mnet_steps`); the other keys are
+exactly those of K = 1.
 
 **Storage.** Windows overlap 21-fold, so the shards hold per-frame quantities (rotations,
 translations, skinned body-sample vertices in the world) and per-sequence ones (shape, goal
@@ -51,7 +46,6 @@ from __future__ import annotations
 import os
 import warnings
 from collections.abc import Sequence as SequenceABC
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -59,9 +53,10 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from goalgrasp._config import DictConfig
 from goalgrasp.body import BodyModel
 from goalgrasp.data.gnet_set import regions_digest
+from goalgrasp.data.mnet_noise import MNetInputNoise, perturb_history
+from goalgrasp.data.mnet_steps import rollout_goal, rollout_truth
 from goalgrasp.data.sequence import Sequence, load_sequence, resolve_object
 from goalgrasp.data.shards import (
     ShardedSplit,
@@ -81,12 +76,10 @@ from goalgrasp.features import (
     object_centre_local,
     points_to_frame,
     region_positions,
-    repeat_rest,
     window_inputs,
 )
 from goalgrasp.objects import BPSBasis
 from goalgrasp.objects.catalogue import find_gso_dir
-from goalgrasp.rotation_maps import rotvec_to_rotmat
 
 __all__ = [
     "MNET_FEATURES_VERSION",
@@ -94,6 +87,7 @@ __all__ = [
     "MNetWindowDataset",
     "build_mnet_features",
     "collate_windows",
+    "rollout_goal",
     "sequence_frames",
     "window_targets",
 ]
@@ -102,26 +96,6 @@ __all__ = [
 MNET_FEATURES_VERSION = 1
 _FRAME_KEYS = ("rotations", "translation", "vertices")
 _SEQ_KEYS = ("shape", "goal_bps", "object_centre", "starts", "lengths")
-
-
-@dataclass
-class MNetInputNoise(DictConfig):
-    """Noise on the frames before the current one in training windows (module docstring).
-
-    The defaults, about 1.5 degrees of rotation per joint and 0.9 cm of root position on
-    average, are of the order of the shipped network's one-step errors (1.2 degrees, 1 cm).
-    """
-
-    enabled: bool = True
-    """Perturb the training windows' past frames (the validation ones never)."""
-    rotation: float = 0.015
-    """Standard deviation of each rotation-vector component, radians."""
-    translation: float = 0.005
-    """Standard deviation of each root position component, meters."""
-
-    @property
-    def active(self) -> bool:
-        return self.enabled and (self.rotation > 0 or self.translation > 0)
 
 
 # --- windows ---------------------------------------------------------------------------------
@@ -155,6 +129,18 @@ def window_targets(
         "target_vertices": fut_v.float(),
         "target_hand_goal": (goal_hand[:, None] - fut_v[:, :, hand_positions]).float(),
     }
+
+
+def _stored_goal(t: dict[str, torch.Tensor], seq: torch.Tensor, last: torch.Tensor,
+                 hand: torch.Tensor) -> GoalContext:
+    """The goals of the sequences ``seq`` (B,) of a shard's tensors ``t``, whose goal (grasp)
+    frames are the rows ``last`` (B,) of its per-frame tensors; ``hand``: the right-hand
+    positions within the body sample."""
+    rot, trans, verts = t["rotations"], t["translation"], t["vertices"]
+    return GoalContext(rotations=rot[last], translation=trans[last], vertices=verts[last],
+                       hand=verts[last][:, hand], bps=t["goal_bps"][seq],
+                       frame=body_frame(rot[last, 0], trans[last])[0],
+                       object_centre=t["object_centre"][seq])
 
 
 # --- building the shards ---------------------------------------------------------------------
@@ -319,13 +305,28 @@ class MNetWindowDataset(ShardedSplit):
         max_cached_shards: shards kept in memory.
         noise: perturb the past frames (:class:`MNetInputNoise`; None or inactive: no noise,
             the windows are exactly those of the shards).
+        rollout_steps: K; above 1 the windows also hold the truth of K - 1 further roll-out
+            steps (module docstring, "Roll-out truth").
+        step_frames: frames between the roll-out steps' current frames (the network's
+            ``future_frames``; default the windows' ``future_frames``).
+    Raises:
+        ValueError: a folder of another kind or settings, no motion of ``split``, or
+            ``rollout_steps`` < 1 or ``step_frames`` outside 1..``future_frames``.
     """
 
     item_name = "window"
 
     def __init__(self, features_dir: str | os.PathLike[str], split: str,
                  config: MNetFeatureConfig, body: BodyModel, max_cached_shards: int = 8,
-                 noise: MNetInputNoise | None = None) -> None:
+                 noise: MNetInputNoise | None = None, rollout_steps: int = 1,
+                 step_frames: int | None = None) -> None:
+        step_frames = config.future_frames if step_frames is None else int(step_frames)
+        if int(rollout_steps) < 1:
+            raise ValueError(f"rollout_steps must be >= 1 (1: no roll-out), got {rollout_steps}.")
+        if not 1 <= step_frames <= config.future_frames:
+            raise ValueError(f"step_frames must be in 1..{config.future_frames} (the windows' "
+                             f"future_frames), got {step_frames}.")
+        self.rollout_steps, self.step_frames = int(rollout_steps), step_frames
         root = Path(features_dir)
         index = read_index(root)
         if index is None or index.get("settings", {}).get("kind") != "mnet":
@@ -366,6 +367,23 @@ class MNetWindowDataset(ShardedSplit):
         seq, cur = self._windows[k]
         return self.shard(k)["files"][int(seq[j])], int(cur[j])
 
+    def sequence_ids(self) -> list[tuple[int, int]]:
+        """(shard, sequence within it) of every sequence of the split, in storage order."""
+        return [(k, i) for k, entry in enumerate(self.shards)
+                for i in range(int(entry["sequences"]))]
+
+    def sequence(self, shard: int, number: int) -> tuple[dict[str, torch.Tensor], GoalContext]:
+        """One stored sequence up to its grasp frame (T frames, world): ``rotations``
+        (T, J, 3, 3), ``translation`` (T, 3), ``vertices`` (T, N, 3) body-sample vertices,
+        ``shape`` (S,), and its goal (a batch of one, as the windows' goal)."""
+        t = self.shard(shard)["tensors"]
+        first, count = int(t["starts"][number]), int(t["lengths"][number])
+        frames = slice(first, first + count)
+        seq = torch.tensor([number])
+        goal = _stored_goal(t, seq, torch.tensor([first + count - 1]), self.hand)
+        return ({"rotations": t["rotations"][frames], "translation": t["translation"][frames],
+                 "vertices": t["vertices"][frames], "shape": t["shape"][number]}, goal)
+
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
         return {k: v[0] for k, v in self.__getitems__([int(i)]).items()}
 
@@ -401,14 +419,12 @@ class MNetWindowDataset(ShardedSplit):
         future = torch.minimum(now[:, None] + torch.arange(1, cfg.future_frames + 1),
                                last[:, None])
         rot, trans, verts = t["rotations"], t["translation"], t["vertices"]
-        goal = GoalContext(rotations=rot[last], translation=trans[last], vertices=verts[last],
-                           hand=verts[last][:, self.hand], bps=t["goal_bps"][seq],
-                           frame=body_frame(rot[last, 0], trans[last])[0],
-                           object_centre=t["object_centre"][seq])
+        goal = _stored_goal(t, seq, last, self.hand)
         h_rot, h_trans, h_verts = rot[hist], trans[hist], verts[hist]
         if self.noise is not None:
-            h_rot, h_trans, h_verts = self._perturb(hist, seq, h_rot, h_trans, h_verts,
-                                                    t["shape"][seq])
+            h_rot, h_trans, h_verts = perturb_history(
+                self.noise, self.body, cfg.contacts, self.feet, hist, seq, h_rot, h_trans,
+                h_verts, t["shape"][seq])
         inputs, R, origin = window_inputs(h_rot[:, 1:], h_trans[:, 1:], h_verts[:, -2],
                                           h_verts[:, -1], t["shape"][seq], goal, self.hand, cfg,
                                           past_vertices=h_verts, feet=self.feet)
@@ -419,53 +435,11 @@ class MNetWindowDataset(ShardedSplit):
             targets["target_contacts"] = foot_contacts(
                 verts[future], verts[before], self.feet, cfg.fps, cfg.contact_height,
                 cfg.contact_speed).float()
-        return {**inputs.to_dict(), **targets}
-
-    @torch.no_grad()
-    def _perturb(self, hist: torch.Tensor, seq: torch.Tensor, rot: torch.Tensor,
-                 trans: torch.Tensor, verts: torch.Tensor, shapes: torch.Tensor
-                 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """The window frames ``hist`` (B, P + 1) (rotations (B, P + 1, J, 3, 3), root positions
-        (B, P + 1, 3), body-sample vertices (B, P + 1, N, 3), world; of the sequences ``seq``
-        (B,) whose shapes are ``shapes`` (B, S)) with the input noise (module docstring) on all
-        but the current, last one. The vertices the inputs read are skinned again: all of
-        the frame before the current (velocities) and, with contacts, the feet of the earlier
-        ones; the others keep their stored positions."""
-        cfg, body = self.noise, self.body
-        batch, slots, joints = rot.shape[:3]
-        rv = torch.randn(batch, slots, joints, 3) * cfg.rotation
-        dt = torch.randn(batch, slots, 3) * cfg.translation
-        rv[:, -1], dt[:, -1] = 0.0, 0.0
-        for k in range(slots - 2, -1, -1):  # a repeated frame: one perturbation
-            same = hist[:, k] == hist[:, k + 1]
-            rv[same, k], dt[same, k] = rv[same, k + 1], dt[same, k + 1]
-        moved = (rv.flatten(2).abs().amax(-1) > 0) | (dt.abs().amax(-1) > 0)
-        rot = torch.where(moved[..., None, None, None], rot @ rotvec_to_rotmat(rv), rot)
-        trans = trans + dt
-        verts = verts.clone()
-        dev, dtype = body.device, body.dtype
-        unique, rows = torch.unique(seq, return_inverse=True)
-        first = torch.zeros(len(unique), dtype=torch.long).scatter_(
-            0, rows, torch.arange(batch))
-        sample = body.regions.body_sample.to(dev)
-        feet = torch.cat(self.feet)
-        parts = [(slots - 2, sample, slice(None))]  # the frame before the current: all
-        if self.config.contacts and slots > 2:
-            parts.append((slice(0, slots - 2), sample[feet.to(dev)], feet))
-        for slot, ids, cols in parts:
-            r, t = rot[:, slot], trans[:, slot]
-            times = 1 if isinstance(slot, int) else r.shape[1]
-            rest = repeat_rest(body.rest(shapes[first].to(dev, dtype), ids), times,
-                               rows.to(dev))
-            posed = body.pose(rest, r.reshape(-1, joints, 3, 3).to(dev, dtype),
-                              t.reshape(-1, 3).to(dev, dtype)).vertices.float().cpu()
-            posed = posed.reshape(batch, times, -1, 3)
-            keep = moved[:, slot].reshape(batch, times)[..., None, None]
-            # A copy: written back in place, a view of ``verts`` may overlap its target.
-            view = verts[:, slot].reshape(batch, times, verts.shape[2], 3).clone()
-            view[:, :, cols] = torch.where(keep, posed, view[:, :, cols])
-            verts[:, slot] = view.reshape(verts[:, slot].shape)
-        return rot, trans, verts
+        out = {**inputs.to_dict(), **targets}
+        if self.rollout_steps > 1:
+            out.update(rollout_truth(t, start, last, cur, (h_rot, h_trans, h_verts), goal,
+                                     self.rollout_steps, self.step_frames, cfg, self.feet))
+        return out
 
 
 def collate_windows(items: dict[str, torch.Tensor] | list[dict[str, torch.Tensor]]
