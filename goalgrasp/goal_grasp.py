@@ -285,7 +285,8 @@ class GoalGraspModel:
             rot_ref, trans_ref = res.rotations, res.translation
             if self.settle_config is not None:
                 rot_ref = settle_fingers(self.body, rot_ref, trans_ref, shape, surfaces,
-                                         frame_poses, self.settle_config)
+                                         frame_poses, self.settle_config,
+                                         support=framed if support is not None else None)
         else:
             rot_ref, trans_ref = rot_f, trans_f
 

@@ -19,7 +19,9 @@ summed over the batch, so each grasp's optimisation is independent of the batch 
 - **penetration** (our addition; weight 0 turns it off): the summed depth of the
   right-hand-sample vertices inside the object;
 - **support** (our addition, with a support): the summed depth of the body vertices near the
-  support past a 3 mm margin (:mod:`goalgrasp.refine.support_term`).
+  support past a 3 mm margin (:mod:`goalgrasp.refine.support_term`): the vertices near it in
+  the network's pose, and always the right-hand sample (the offsets term may pull the hand
+  there from farther away: the README's mug grasp came down 11 cm into the table).
 
 Adam, lr 5e-3, 200 iterations by default (fewer with ``tolerance``: it stops once the loss
 stops falling, :mod:`goalgrasp.refine.convergence`; every weight in :class:`GNetRefineConfig`).
@@ -158,8 +160,9 @@ def refine_grasps(
     n_fixed = len(ids)
     if support is not None and cfg.support > 0:
         near = support_candidates(body, shape.to(dtype), rotations[:, None].detach(),
-                                  translation[:, None].detach(), support)
-        ids = torch.cat([ids, near.to(device)])
+                                  translation[:, None].detach(), support).to(device)
+        near = near[~torch.isin(near, ids[:n_hand])]  # the hand sample is always in the term
+        ids = torch.cat([ids, near])
     with torch.no_grad():
         rest = body.rest(shape.to(dtype), ids)
     hand_w = torch.ones(body.num_joints, dtype=dtype, device=device) * cfg.pose
@@ -190,8 +193,10 @@ def refine_grasps(
             "ground": verts[:, n_hand + 2:n_fixed, 2].min(dim=1).values.abs(),
             "penetration": torch.relu(-sd).sum(-1),
         }
-        if len(ids) > n_fixed:
-            out["support"] = support_penalty(support(verts[:, n_fixed:]))
+        if support is not None and cfg.support > 0:
+            out["support"] = support_penalty(support(verts[:, :n_hand]))
+            if len(ids) > n_fixed:
+                out["support"] = out["support"] + support_penalty(support(verts[:, n_fixed:]))
         return out
 
     weights = {"offsets": cfg.offsets, "head": cfg.head, "pose": 1.0,

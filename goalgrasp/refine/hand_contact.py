@@ -6,7 +6,8 @@ right hand's joints (fingers, metacarpals and, more stiffly, the wrist; anatomic
 inside the joint limits) to push every hand vertex out of the object while each finger that
 touched keeps touching: its closest vertex stays within ``contact`` of the surface. The root,
 the body and the arm are untouched. Only the hand vertices near the object (within
-``near``, measured once) enter the optimisation, which keeps it cheap.
+``near``, measured once) enter the optimisation, which keeps it cheap. With a support, those
+vertices are also kept out of it (past the refinements' 3 mm margin).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from goalgrasp.body.limits import joint_limits
 from goalgrasp.objects import ObjectSurface, PosedSurfaces, SDFGrid
 from goalgrasp.refine.convergence import Convergence
 from goalgrasp.refine.partial_pose import PartialPose
+from goalgrasp.refine.support_term import SUPPORT_MARGIN_M, SupportDistance
 
 __all__ = ["FingerSettleConfig", "settle_fingers"]
 
@@ -41,6 +43,7 @@ class FingerSettleConfig:
     prior: float = 1.0           #: per rad^2 away from the start angles
     wrist_prior: float = 20.0    #: the same for the wrist (moving it moves the whole hand)
     limits: float = 1e3          #: per rad^2 beyond the joint limits
+    support: float = 1e5         #: per m^2 of depth into the support past its margin
 
 
 def settle_fingers(
@@ -51,6 +54,7 @@ def settle_fingers(
     surfaces: ObjectSurface | SDFGrid | Sequence[ObjectSurface | SDFGrid],
     object_poses: torch.Tensor | None = None,
     config: FingerSettleConfig | None = None,
+    support: SupportDistance | None = None,
 ) -> torch.Tensor:
     """Settle the right hand of B grasps (module docstring).
 
@@ -62,6 +66,8 @@ def settle_fingers(
             objects' canonical frames.
         object_poses: (B, 4, 4) object-to-world (default identity).
         config: settings.
+        support: signed distance to the support in the grasps' frame (points (B, P, 3) ->
+            (B, P), negative inside), or None.
     Returns:
         (B, J, 3, 3) rotations: the hand joints changed, every other joint as given.
     """
@@ -113,6 +119,8 @@ def settle_fingers(
         v = poser.vertices(rot)
         sd = posed.signed_distance(v)
         loss = cfg.penetration * (mask * torch.relu(-sd).square()).sum()
+        if support is not None and cfg.support > 0:
+            loss = loss + cfg.support * torch.relu(SUPPORT_MARGIN_M - support(v)).square().sum()
         for k, fc in enumerate(finger_cols):
             if len(fc):
                 gap = torch.relu(sd[:, fc].min(1).values - cfg.contact)

@@ -90,3 +90,16 @@ def test_first_entry_finds_the_frame_a_body_enters_the_support(anny_body):
     assert int(first[0]) in (4, 5)
     short = first_entry(body, shape, rot, trans, torch.tensor([4]), wall.signed_distance)
     assert int(short[0]) == frames                              # past its length: never
+
+
+def test_the_readme_mug_grasp_keeps_the_hand_out_of_the_table(anny_body):
+    """The first command's scene: GNet's raw hand is 9 cm above the table (out of the support
+    candidates' reach) and its offsets pull it down to the mug; the hand-sample vertices are
+    always in the support term, so the fingers stop on the table instead of 2 cm inside it."""
+    from goalgrasp.objects.support import mesh_support
+    from goalgrasp.pipeline import grasp
+
+    torch.set_num_threads(1)
+    motion = grasp("mug", (0.6, 0.0, 0.8))[0]
+    table = mesh_support(motion.support_vertices, motion.support_faces)
+    assert float(support_depth(table, motion.vertices).max()) < 0.01
