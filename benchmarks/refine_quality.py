@@ -1,7 +1,7 @@
 """Quality and time of ``generate()`` on a fixed set of scenes, to compare refinement changes.
 
     python benchmarks/refine_quality.py [--threads 1] [--seed 0] [--only 0,3]
-        [--tolerance 0.01 [--full-iterations gnet,mnet]] [--json OUT]
+        [--tolerance 0.01 [--full-iterations gnet,mnet]] [--gnet-solver adam|lm] [--json OUT]
     python benchmarks/refine_quality.py --compare BEFORE.json AFTER.json
 
 Twelve fixed scenes (:data:`SCENES`: built-in objects, starts 0.8-2.8 m from the object from
@@ -79,11 +79,13 @@ def _cpu_timers() -> dict[str, float]:
 
 
 def run_scenes(seed: int, only: list[int] | None = None, tolerance: float | None = None,
-               full_iterations: Sequence[str] = ()) -> list[dict[str, Any]]:
+               full_iterations: Sequence[str] = (), gnet_solver: str | None = None
+               ) -> list[dict[str, Any]]:
     """One row per scene (``only``: those indices): the scene, motion_metrics' figures,
     generate()'s wall and CPU seconds, the refinements' CPU seconds (``cpu_*``).
     ``tolerance``: the refinements' early-stopping tolerance (None: their defaults), except
-    in the ``full_iterations`` ones (gnet, settle, mnet, foot), which run every step."""
+    in the ``full_iterations`` ones (gnet, settle, mnet, foot), which run every step.
+    ``gnet_solver``: the GNet refinement's solver ("adam" or "lm"; None: its default)."""
     from goalgrasp.body import create_body
     from goalgrasp.evaluate.motion_eval import motion_metrics
     from goalgrasp.goal_grasp import GoalGraspModel
@@ -107,6 +109,12 @@ def run_scenes(seed: int, only: list[int] | None = None, tolerance: float | None
                 gnet.settle_config = FingerSettleConfig(tolerance=tol)
             else:
                 configs[kinds[stage][0]] = kinds[stage][1](tolerance=tol)
+    if gnet_solver is not None:
+        import dataclasses
+
+        from goalgrasp.refine.gnet_refine import GNetRefineConfig
+        base = configs.get("gnet_refine_config", GNetRefineConfig())
+        configs["gnet_refine_config"] = dataclasses.replace(base, solver=gnet_solver)
     spent = _cpu_timers()
     generate("mug", (0.0, 0.0, 0.75), start_position=(-1.0, 0.0), body=body, gnet=gnet,
              mnet=mnet, progress=False)  # warm-up
@@ -185,6 +193,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--full-iterations", default="",
                    help="with --tolerance: these refinements run every step anyway "
                         "(comma-separated from gnet, settle, mnet, foot)")
+    p.add_argument("--gnet-solver", choices=("adam", "lm"), default=None,
+                   help="the GNet refinement's solver (default: its config's)")
     p.add_argument("--json", type=Path, default=None, help="write every row here")
     p.add_argument("--compare", type=Path, nargs=2, default=None, metavar=("BEFORE", "AFTER"))
     args = p.parse_args(argv)
@@ -196,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
     load = os.getloadavg()
     only = None if args.only is None else [int(x) for x in args.only.split(",")]
     full = [x for x in args.full_iterations.split(",") if x]
-    rows = run_scenes(args.seed, only, args.tolerance, full)
+    rows = run_scenes(args.seed, only, args.tolerance, full, args.gnet_solver)
     print(f"load average before {load[0]:.2f}, after {os.getloadavg()[0]:.2f}; "
           f"{torch.get_num_threads()} torch threads; seed {args.seed}")
     print_rows(rows)

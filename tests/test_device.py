@@ -202,10 +202,11 @@ def _stages(scene) -> dict:
     body, g, m = scene["body"], scene["grasps"], scene["motion"]
     surface, sup = scene["gnet"].refine_surface(scene["obj"]), scene["support"]
 
-    def gnet_refine(iterations):
+    def gnet_refine(iterations, solver="adam"):
         return refine_grasps(body, g.network_rotations, g.network_translation, g.shape,
                              g.hand_offsets, g.head_direction, surface, g.object_poses,
-                             GNetRefineConfig(iterations=iterations), support=sup)
+                             GNetRefineConfig(solver=solver, iterations=iterations,
+                                              lm_iterations=iterations), support=sup)
 
     grasp = gnet_refine(3)
     rot, trans = torch.as_tensor(m.rotations)[None], torch.as_tensor(m.translation)[None]
@@ -219,6 +220,7 @@ def _stages(scene) -> dict:
     ref = mnet_refine(3)
     return {
         "gnet_refine": gnet_refine,
+        "gnet_refine_lm": lambda iterations: gnet_refine(iterations, "lm"),
         "finger_settling": lambda iterations: settle_fingers(
             body, grasp.rotations, grasp.translation, g.shape, surface, g.object_poses,
             FingerSettleConfig(iterations=iterations)),
@@ -246,8 +248,8 @@ def test_every_tensor_generation_makes_follows_its_inputs_device(scene):
                              f"{unexplained}")
 
 
-@pytest.mark.parametrize("stage", ["gnet_refine", "finger_settling", "mnet_refine",
-                                   "foot_planting"])
+@pytest.mark.parametrize("stage", ["gnet_refine", "gnet_refine_lm", "finger_settling",
+                                   "mnet_refine", "foot_planting"])
 def test_no_optimisation_loop_reads_values_back_per_iteration(scene, stage, monkeypatch):
     # The GPU's nearest-face search, here on the CPU (the CPU's own one de-duplicates).
     monkeypatch.setattr(ObjectSurface, "dense_search", True)

@@ -23,6 +23,8 @@ summed over the batch, so each grasp's optimisation is independent of the batch 
 
 Adam, lr 5e-3, 200 iterations by default (fewer with ``tolerance``: it stops once the loss
 stops falling, :mod:`goalgrasp.refine.convergence`; every weight in :class:`GNetRefineConfig`).
+``solver="lm"``: Levenberg-Marquardt on the same loss (:mod:`goalgrasp.refine.gnet_lm`,
+20 steps by default, about 5x less CPU time than Adam's 200).
 Only the needed vertices are skinned (right-hand sample, head pair, soles). Objects may differ per
 grasp: pass one surface per grasp (each in its canonical frame) and the object poses.
 Conventions: world frame (or any frame shared by the poses and objects), meters, +z up.
@@ -41,6 +43,7 @@ from goalgrasp.body import BodyModel
 from goalgrasp.features import head_direction, interaction_attention
 from goalgrasp.objects import ObjectSurface, PosedSurfaces, SDFGrid
 from goalgrasp.refine.convergence import Convergence
+from goalgrasp.refine.gnet_lm import GNetProblem, levenberg_marquardt
 from goalgrasp.refine.support_term import SupportDistance, support_candidates, support_penalty
 from goalgrasp.rotations import rot6d_to_rotmat, rotmat_to_6d
 
@@ -51,8 +54,16 @@ __all__ = ["GNetRefineConfig", "GNetRefineResult", "refine_grasps"]
 class GNetRefineConfig:
     """Weights and schedule of the GNet refinement."""
 
+    solver: str = "adam"
+    """``"adam"`` (the paper's: ``iterations`` steps of Adam at ``lr``) or ``"lm"``
+    (Levenberg-Marquardt, :mod:`goalgrasp.refine.gnet_lm`: ``lm_iterations`` damped
+    Gauss-Newton steps on the same loss)."""
     iterations: int = 200
     """Adam steps (at most)."""
+    lm_iterations: int = 20
+    """Levenberg-Marquardt steps (``solver="lm"``)."""
+    lm_damping: float = 1e-2
+    """First Levenberg-Marquardt lambda (relative to the diagonal of J^T J)."""
     tolerance: float = 0.0
     """Stop early once the mean loss of a window of ``window`` steps falls by less than this
     share of the previous window's (:class:`~goalgrasp.refine.convergence.Convergence`; 0, the
@@ -81,6 +92,16 @@ class GNetRefineConfig:
     """w of exp(-w |d_pred|), per meter."""
     support: float = 20.0
     """Weight of the summed depth of body vertices inside the support, per meter (0: off)."""
+
+    def __post_init__(self) -> None:
+        if self.solver not in ("adam", "lm"):
+            raise ValueError(f"solver must be 'adam' or 'lm', got {self.solver!r}.")
+        for name in ("iterations", "lm_iterations", "window"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be a positive int, got {value!r}.")
+        if not self.lm_damping > 0:
+            raise ValueError(f"lm_damping must be > 0, got {self.lm_damping!r}; pass 1e-2, say.")
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -171,12 +192,9 @@ def refine_grasps(
     target_head = head_dir.detach().to(dtype)
     target_head = target_head / target_head.norm(dim=-1, keepdim=True).clamp_min(1e-8)
 
-    x6 = pred6.clone().requires_grad_(True)
-    xt = pred_t.clone().requires_grad_(True)
-    opt = torch.optim.Adam([x6, xt], lr=cfg.lr)
     pair = torch.tensor([0, 1], device=device)  # the head pair's two vertices
 
-    def terms() -> dict[str, torch.Tensor]:
+    def terms(x6: torch.Tensor, xt: torch.Tensor) -> dict[str, torch.Tensor]:
         rot = rot6d_to_rotmat(x6)
         verts = body.pose(rest, rot, xt).vertices
         near = posed.nearest(verts[:, :n_hand])
@@ -198,10 +216,24 @@ def refine_grasps(
                "translation": cfg.translation, "ground": cfg.ground,
                "penetration": cfg.penetration, "support": cfg.support}
     with torch.no_grad():
-        before = {k: v.detach() for k, v in terms().items()}
+        before = {k: v.detach() for k, v in terms(pred6, pred_t).items()}
+    if cfg.solver == "lm":
+        problem = GNetProblem(
+            body=body, rest=rest, n_hand=n_hand, n_fixed=n_fixed, posed=posed,
+            support=support if len(ids) > n_fixed else None, attention=att,
+            target_offsets=target_off, target_head=target_head, pred6=pred6, pred_t=pred_t,
+            joint_weights=hand_w, weights=weights)
+        rot, trans = levenberg_marquardt(problem, rot6d_to_rotmat(pred6), pred_t,
+                                         cfg.lm_iterations, cfg.lm_damping)
+        with torch.no_grad():
+            after = {k: v.detach() for k, v in terms(rotmat_to_6d(rot), trans).items()}
+        return GNetRefineResult(rotations=rot, translation=trans, before=before, after=after)
+    x6 = pred6.clone().requires_grad_(True)
+    xt = pred_t.clone().requires_grad_(True)
+    opt = torch.optim.Adam([x6, xt], lr=cfg.lr)
     stop = Convergence(cfg.window, cfg.tolerance, min_iterations=2 * cfg.window)
     for _ in range(cfg.iterations):
-        t = terms()
+        t = terms(x6, xt)
         loss = sum(weights[k] * v.sum() for k, v in t.items())
         opt.zero_grad(set_to_none=True)
         loss.backward()
@@ -209,6 +241,6 @@ def refine_grasps(
         if stop.update(loss):
             break
     with torch.no_grad():
-        after = {k: v.detach() for k, v in terms().items()}
+        after = {k: v.detach() for k, v in terms(x6, xt).items()}
         return GNetRefineResult(rotations=rot6d_to_rotmat(x6).detach(),
                                 translation=xt.detach().clone(), before=before, after=after)

@@ -1,0 +1,113 @@
+"""The GNet refinement's Levenberg-Marquardt solver (goalgrasp/refine/gnet_lm.py)."""
+
+from __future__ import annotations
+
+import pytest
+import roma
+import torch
+
+from goalgrasp.body.standing import standing_pose
+from goalgrasp.objects import ObjectSurface, builtin_object, place_object
+from goalgrasp.refine import GNetRefineConfig, refine_grasps
+from goalgrasp.refine.gnet_lm import active_joints, skinning_mix, vertex_jacobian
+
+pytestmark = pytest.mark.usefixtures("one_thread")
+
+
+def test_the_vertex_jacobian_matches_finite_differences(anny_body64):
+    body = anny_body64
+    gen = torch.Generator().manual_seed(0)
+    rot = roma.rotvec_to_rotmat(0.3 * torch.randn(1, body.num_joints, 3, generator=gen,
+                                                  dtype=torch.float64))
+    trans = torch.randn(1, 3, generator=gen, dtype=torch.float64)
+    ids = torch.cat([body.regions.right_hand_sample[:20], body.regions.soles[:10]])
+    rest = body.rest(body.default_shape().to(torch.float64), ids)
+    active = active_joints(body, ids)
+    out, jac = vertex_jacobian(body, rest, rot, trans, active, *skinning_mix(body, ids, active))
+    chained = out.global_rotations @ rest.orientations.transpose(-1, -2) if (
+        rest.orientations is not None) else out.global_rotations
+    eps, worst = 1e-6, 0.0
+    for i in range(0, len(active), 5):  # every fifth joint, each axis
+        a = int(active[i])
+        parent = body.parents[a]
+        frame = chained[0, parent] if parent >= 0 else torch.eye(3, dtype=torch.float64)
+        for k in range(3):
+            turn = torch.zeros(3, dtype=torch.float64)
+            turn[k] = eps
+            moved = rot.clone()
+            moved[0, a] = roma.rotvec_to_rotmat(frame.T @ turn) @ rot[0, a]
+            fd = (body.pose(rest, moved, trans).vertices - out.vertices)[0] / eps
+            worst = max(worst, float((fd - jac[0, :, :, 3 * i + k]).abs().max()))
+    shifted = body.pose(rest, rot, trans + torch.tensor([[0.0, 0.0, eps]], dtype=torch.float64))
+    fd_t = (shifted.vertices - out.vertices)[0] / eps
+    assert worst < 1e-5
+    assert float((fd_t - jac[0, :, :, -1]).abs().max()) < 1e-6
+    # The left hand's fingers move none of these vertices: not variables.
+    assert body.joint_index("finger2-1.L") not in active.tolist()
+
+
+def _tiny_scene(body):
+    """A standing body, a sphere beside its palm and a pushed-away arm (as test_gnet's)."""
+    r = body.regions
+    shape = body.default_shape()
+    rot, trans = standing_pose(body, shape)
+    hand = body(rot, trans, shape, r.right_hand_sample).vertices[0]
+    obj = builtin_object("sphere")
+    centre = hand.mean(0) + torch.tensor([0.0, -0.045, 0.0])
+    placed = place_object(obj, [float(centre[0]), float(centre[1]), float(centre[2]) - 0.035])
+    surface = ObjectSurface.from_object(obj)
+    pose = torch.as_tensor(placed.pose)[None]
+    local = (hand[None] - pose[:, :3, 3]) @ pose[0, :3, :3]
+    target = surface.nearest(local).points - local
+    head = body(rot, trans, shape, r.head_pair).vertices[0]
+    bad = rot.clone()
+    for name, angle in (("upperarm01.R", 0.15), ("lowerarm01.R", -0.2)):
+        bad[0, body.joint_index(name)] = roma.rotvec_to_rotmat(
+            torch.tensor([angle, 0.0, angle])) @ bad[0, body.joint_index(name)]
+    return bad, trans + 0.01, shape, target, (head[1] - head[0])[None], surface, pose
+
+
+def _total(res, cfg: GNetRefineConfig, which: str = "after") -> float:
+    """The weighted loss of a result's terms (``after`` or ``before``)."""
+    w = {"offsets": cfg.offsets, "head": cfg.head, "pose": 1.0, "translation": cfg.translation,
+         "ground": cfg.ground, "penetration": cfg.penetration, "support": cfg.support}
+    return sum(w[k] * float(v.sum()) for k, v in getattr(res, which).items())
+
+
+def test_lm_lowers_the_loss_and_matches_adam_on_a_tiny_scene(anny_body):
+    args = _tiny_scene(anny_body)
+    adam_cfg, lm_cfg = GNetRefineConfig(iterations=200), GNetRefineConfig(solver="lm")
+    adam = refine_grasps(anny_body, *args, config=adam_cfg)
+    lm = refine_grasps(anny_body, *args, config=lm_cfg)
+    assert _total(lm, lm_cfg) < 0.5 * _total(lm, lm_cfg, "before")
+    assert float(lm.after["offsets"]) < 0.5 * float(lm.before["offsets"])
+    assert _total(lm, lm_cfg) < 1.1 * _total(adam, adam_cfg)
+    # Proper rotations out (the steps are exponentials of axis-angle increments).
+    eye = torch.eye(3).expand_as(lm.rotations)
+    assert float((lm.rotations @ lm.rotations.transpose(-1, -2) - eye).abs().max()) < 1e-5
+    # Deterministic.
+    again = refine_grasps(anny_body, *args, config=lm_cfg)
+    assert torch.equal(again.rotations, lm.rotations)
+
+
+def test_lm_grasps_of_a_batch_are_independent(anny_body):
+    rot, trans, shape, target, head, surface, pose = _tiny_scene(anny_body)
+    cfg = GNetRefineConfig(solver="lm", lm_iterations=4)
+    one = refine_grasps(anny_body, rot, trans, shape, target, head, surface, pose, cfg)
+    two = refine_grasps(anny_body, rot.expand(2, -1, -1, -1), trans.expand(2, -1),
+                        shape.expand(2, -1), target.expand(2, -1, -1), head.expand(2, -1),
+                        surface, pose.expand(2, -1, -1), cfg)
+    # The same to float32 rounding of the batched solves (amplified by the damping's choices).
+    assert float((two.rotations[1] - one.rotations[0]).abs().max()) < 2e-3
+    assert abs(float(two.after["offsets"][1]) - float(one.after["offsets"][0])) < 1e-5
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"solver": "newton"}, "solver must be 'adam' or 'lm', got 'newton'."),
+    ({"lm_iterations": 0}, "lm_iterations must be a positive int, got 0."),
+    ({"lm_damping": -1.0}, "lm_damping must be > 0, got -1.0; pass 1e-2, say."),
+])
+def test_config_errors_are_one_line(kwargs, message):
+    with pytest.raises(ValueError) as err:
+        GNetRefineConfig(**kwargs)
+    assert str(err.value) == message
