@@ -29,8 +29,9 @@ replaces. The one-sided terms (penetration, support, every sole vertex above the
 hinges: a point not violating one now joins as a residual when the first solve of a step
 would take it across, and the step is solved again (one active-set round).
 Each iteration solves ``(J^T J + lambda diag(J^T J)) step = -J^T r`` per grasp, evaluates the
-true loss after the step, keeps the step where the loss fell (lambda / 3) and refuses it
-otherwise (lambda x 5): the loss never rises. Fixed iteration count, no host reads in the loop.
+true loss after the step, keeps the step where the loss fell and refuses it otherwise
+(lambda by Nielsen's rule: shrunk by how well the model predicted the decrease, at most 3x;
+grown 2x, 4x, 8x ... after refusals in a row): the loss never rises. Fixed iteration count, no host reads in the loop.
 Conventions: meters, radians, the body's dtype and device.
 """
 
@@ -53,7 +54,9 @@ __all__ = ["GNetProblem", "active_joints", "levenberg_marquardt", "skinning_mix"
            "vertex_jacobian"]
 
 #: Floor of |e| in the reweighting of the L1 terms (m for lengths; unitless for the head).
-IRLS_EPS = 1e-4
+#: Below it the model is c e^2 / eps: a smaller floor makes the nearly met terms so stiff that
+#: the steps stall (1e-4: the loss stayed above Adam's on 3 of 12 scenes; 1e-3 and 3e-3: on 1).
+IRLS_EPS = 3e-3
 #: Softmin temperature of the ground model's lowest vertices, meters.
 GROUND_SOFT = 0.001
 
@@ -266,9 +269,10 @@ class _Linearised:
         #: weight (B, N) (0 where the point is already a residual).
         self.hinge = tuple(torch.cat(x, 1) for x in zip(*hinges, strict=True))
 
-    def solve(self, lam: torch.Tensor, eye: torch.Tensor) -> torch.Tensor:
-        """(B, P) damped Gauss-Newton step; the inactive hinges that this step would violate
-        join as residuals (reweighted like the others) and the step is solved again."""
+    def solve(self, lam: torch.Tensor, eye: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(B, P) damped Gauss-Newton step and (B,) the loss decrease its quadratic model
+        predicts; the inactive hinges that this step would violate join as residuals
+        (reweighted like the others) and the step is solved again."""
         h, g = self.hessian, self.gradient
         damp = torch.diag_embed(lam * torch.diagonal(h, dim1=1, dim2=2)) + 1e-9 * eye
         step = -torch.linalg.solve(h + damp, g)
@@ -278,7 +282,10 @@ class _Linearised:
         h2 = h + dq.transpose(1, 2) @ (s2[..., None] * dq)
         g2 = g + (dq.transpose(1, 2) @ (s2 * q)[..., None])[..., 0]
         damp = torch.diag_embed(lam * torch.diagonal(h2, dim1=1, dim2=2)) + 1e-9 * eye
-        return -torch.linalg.solve(h2 + damp, g2)
+        step = -torch.linalg.solve(h2 + damp, g2)
+        # Model: 0.5 |r + J step|^2 = 0.5 |r|^2 + g.step + 0.5 step.H.step.
+        gain = -((g2 * step).sum(-1) + 0.5 * (step[:, None] @ h2 @ step[..., None])[:, 0, 0])
+        return step, gain
 
 
 def levenberg_marquardt(problem: GNetProblem, rotations: torch.Tensor,
@@ -295,9 +302,10 @@ def levenberg_marquardt(problem: GNetProblem, rotations: torch.Tensor,
     batch, n_act = rot.shape[0], len(active)
     state = _Linearised(problem, active, mix, share, rot, trans)
     lam = torch.full((batch, 1), float(damping), dtype=rot.dtype, device=rot.device)
+    nu = torch.full_like(lam, 2.0)
     eye = torch.eye(3 * n_act + 3, dtype=rot.dtype, device=rot.device)
     for _ in range(iterations):
-        step = state.solve(lam, eye)
+        step, gain = state.solve(lam, eye)
         turn = step[:, :-3].reshape(batch, n_act, 3)
         local = (state.chained[:, body.parents_tensor.to(rot.device)[active].clamp_min(0)]
                  .transpose(-1, -2) @ turn[..., None])[..., 0]
@@ -308,6 +316,7 @@ def levenberg_marquardt(problem: GNetProblem, rotations: torch.Tensor,
         cand_trans = trans + step[:, -3:]
         cand = _Linearised(problem, active, mix, share, cand_rot, cand_trans)
         better = cand.loss < state.loss                                       # (B,)
+        rho = (state.loss - cand.loss) / gain.clamp_min(1e-12)
         keep = better[:, None, None, None]
         rot = torch.where(keep, cand_rot, rot)
         trans = torch.where(better[:, None], cand_trans, trans)
@@ -317,5 +326,9 @@ def levenberg_marquardt(problem: GNetProblem, rotations: torch.Tensor,
         state.chained = torch.where(keep, cand.chained, state.chained)
         state.hinge = tuple(torch.where(better.reshape(-1, *[1] * (a.dim() - 1)), a, b)
                             for a, b in zip(cand.hinge, state.hinge, strict=True))
-        lam = torch.where(better[:, None], lam / 3.0, lam * 5.0)
+        # Nielsen's update: shrink lambda by how well the model predicted the decrease, grow
+        # it faster after each refusal in a row.
+        shrink = torch.clamp(1 - (2 * rho - 1) ** 3, min=1 / 3)[:, None]
+        lam = torch.where(better[:, None], (lam * shrink).clamp_min(1e-7), lam * nu)
+        nu = torch.where(better[:, None], torch.full_like(nu, 2.0), nu * 2.0)
     return rot, trans
