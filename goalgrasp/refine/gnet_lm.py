@@ -31,7 +31,8 @@ would take it across, and the step is solved again (one active-set round).
 Each iteration solves ``(J^T J + lambda diag(J^T J)) step = -J^T r`` per grasp, evaluates the
 true loss after the step, keeps the step where the loss fell and refuses it otherwise
 (lambda by Nielsen's rule: shrunk by how well the model predicted the decrease, at most 3x;
-grown 2x, 4x, 8x ... after refusals in a row): the loss never rises. Fixed iteration count, no host reads in the loop.
+grown 2x, 4x, 8x ... after refusals in a row): the loss never rises. Fixed iteration count,
+no host reads in the loop.
 Conventions: meters, radians, the body's dtype and device.
 """
 
