@@ -57,7 +57,8 @@ class GNetRefineConfig:
     solver: str = "adam"
     """``"adam"`` (the paper's: ``iterations`` steps of Adam at ``lr``) or ``"lm"``
     (Levenberg-Marquardt, :mod:`goalgrasp.refine.gnet_lm`: ``lm_iterations`` damped
-    Gauss-Newton steps on the same loss)."""
+    Gauss-Newton steps on the same loss: 5-6x less CPU and a lower loss, but the motions to
+    its goals slid more on ``benchmarks/refine_quality.py``, docs/gnet.md; not the default)."""
     iterations: int = 200
     """Adam steps (at most)."""
     lm_iterations: int = 20
