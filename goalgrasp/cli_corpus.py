@@ -28,38 +28,34 @@ def add_corpus_parser(subparsers: argparse._SubParsersAction,
     ``--quiet``/``--verbose`` options."""
     p = subparsers.add_parser("corpus", help="make the synthetic training corpus")
     corpus = p.add_subparsers(dest="corpus_command", required=True)
-    g = corpus.add_parser("grasps", help="whole-body static grasps (resumable, parallel)")
-    g.add_argument("--objects", default="builtin",
-                   help="'builtin', a GSO-style folder (index.json) or a folder of mesh files")
-    g.add_argument("--n", type=int, required=True, help="number of scenes to make")
-    g.add_argument("--out", type=Path, required=True, help="output folder (resumes if present)")
-    g.add_argument("--seed", type=int, default=0)
-    add_parallel(g, max(1, os.cpu_count() or 1))
-    add_device_argument(g)
+
+    def command(name: str, text: str, source: str, what: str) -> argparse.ArgumentParser:
+        c = corpus.add_parser(name, help=text)
+        if source == "objects":
+            c.add_argument("--objects", default="builtin", help="'builtin', a GSO-style folder "
+                           "(index.json) or a folder of mesh files")
+        else:
+            c.add_argument("--grasps", type=Path, required=True,
+                           help="a grasp corpus folder (from `goalgrasp corpus grasps`)")
+        c.add_argument("--n", type=int, required=True, help=f"number of {what} to make")
+        c.add_argument("--out", type=Path, required=True,
+                       help="output folder (resumes if present)")
+        c.add_argument("--seed", type=int, default=0)
+        add_parallel(c, max(1, os.cpu_count() or 1))
+        add_device_argument(c)
+        add_common(c)
+        return c
+
+    g = command("grasps", "whole-body static grasps (resumable, parallel)", "objects", "scenes")
     g.add_argument("--per-scene", type=int, default=6,
                    help="grasps kept per scene (different hand grasps, most natural first)")
     g.add_argument("--scenes-per-batch", type=int, default=8,
                    help="scenes whose whole-body poses are solved in one batch")
-    add_common(g)
-    m = corpus.add_parser("motions", help="approach-and-grasp sequences from a grasp corpus")
-    m.add_argument("--grasps", type=Path, required=True,
-                   help="a grasp corpus folder (from `goalgrasp corpus grasps`)")
-    m.add_argument("--n", type=int, required=True, help="number of sequences to make")
-    m.add_argument("--out", type=Path, required=True, help="output folder (resumes if present)")
-    m.add_argument("--seed", type=int, default=0)
-    add_parallel(m, max(1, os.cpu_count() or 1))
+    m = command("motions", "approach-and-grasp sequences from a grasp corpus", "grasps",
+                "sequences")
     m.add_argument("--gso-dir", default=None, help="GSO folder for gso: objects")
-    add_device_argument(m)
-    add_common(m)
-    k = corpus.add_parser("make", help="grasps, then sequences: the whole corpus in one go")
-    k.add_argument("--objects", default="builtin",
-                   help="'builtin', a GSO-style folder (index.json) or a folder of mesh files")
-    k.add_argument("--n", type=int, required=True, help="number of sequences to make")
-    k.add_argument("--out", type=Path, required=True, help="output folder (resumes if present)")
-    k.add_argument("--seed", type=int, default=0)
-    add_parallel(k, max(1, os.cpu_count() or 1))
-    add_device_argument(k)
-    add_common(k)
+    k = command("make", "grasps, then sequences: the whole corpus in one go", "objects",
+                "sequences")
     for corpus_cmd in (m, k):
         corpus_cmd.add_argument("--validation-share", type=float, default=0.1,
                             help="share of the sequences made from validation grasps")
