@@ -108,3 +108,20 @@ def test_procrustes_gradient_is_right_and_finite_on_rotations():
     flipped = (rotz_half @ torch.diag(torch.tensor([1.0, 1.0, -1.0], dtype=torch.float64)))
     out = special_procrustes(flipped.requires_grad_(True))  # det -1: the sign fix applies
     assert float(torch.det(out.detach())) == pytest.approx(1.0)
+
+
+def test_no_goalgrasp_module_imports_roma():
+    """goalgrasp's own maps replace roma everywhere (its import costs 1.3 s), so a module
+    merged with ``import roma`` is caught here, not by a slower start."""
+    import ast
+    from pathlib import Path
+
+    package = Path(__file__).resolve().parents[1] / "goalgrasp"
+    offenders = []
+    for path in package.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                     else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            if any(n == "roma" or n.startswith("roma.") for n in names):
+                offenders.append(f"{path.relative_to(package)}:{node.lineno}")
+    assert not offenders, f"import roma in {offenders}; use goalgrasp.rotation_maps"

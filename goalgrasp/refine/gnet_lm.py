@@ -41,7 +41,6 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import roma
 import torch
 
 from goalgrasp.body import BodyModel
@@ -49,6 +48,7 @@ from goalgrasp.body.base import RestState
 from goalgrasp.features import head_direction
 from goalgrasp.objects import PosedSurfaces
 from goalgrasp.refine.support_term import SUPPORT_MARGIN_M
+from goalgrasp.rotation_maps import rotvec_to_rotmat
 from goalgrasp.rotations import rotmat_to_6d
 
 __all__ = ["GNetProblem", "active_joints", "levenberg_marquardt", "skinning_mix",
@@ -317,7 +317,7 @@ def levenberg_marquardt(problem: GNetProblem, rotations: torch.Tensor,
         is_root = (body.parents_tensor.to(rot.device)[active] < 0)[None, :, None]
         local = torch.where(is_root, turn, local)
         cand_rot = rot.clone()
-        cand_rot[:, active] = roma.rotvec_to_rotmat(local) @ rot[:, active]
+        cand_rot[:, active] = rotvec_to_rotmat(local) @ rot[:, active]
         cand_trans = trans + step[:, -3:]
         cand = _Linearised(problem, active, mix, share, cand_rot, cand_trans)
         better = cand.loss < state.loss                                       # (B,)
