@@ -27,7 +27,7 @@ __all__ = [
     "unitquat_to_rotmat",
 ]
 
-#: Below this squared angle (rad^2; for quaternions, squared |xyz|), the maps use small-angle series.
+#: Below this squared angle (rad^2; for quaternions squared |xyz|) the maps use small-angle series.
 _SMALL_ANGLE2 = 1e-8
 
 
