@@ -148,3 +148,21 @@ def test_bad_inputs_are_one_line_errors(smplx, anny_body, result):
     with pytest.raises(ValueError, match="pass 10 betas"):
         retarget_motion(scripted_motion(anny_body, frames=3), smplx, torch.zeros(11),
                         anny=anny_body)
+
+
+def test_a_left_hand_motion_retargets_with_the_left_hand(smplx, anny_body, anny_motion):
+    """The mirror image of the scripted right-hand motion grasps with the left hand: its
+    SMPL-X motion keeps the hand, names SMPL-X's left-hand vertices and its left wrist
+    follows Anny's (as the right one does for a right-hand motion)."""
+    from goalgrasp.body.mirror import Reflection, hand_regions
+    from goalgrasp.motion_mirror import mirror_motion
+
+    left = mirror_motion(anny_motion, anny_body, Reflection((0.0, 1.0, 0.0), (0.0, 0.0, 0.0)))
+    assert left.hand == "left"
+    m = retarget_motion(left, smplx, anny=anny_body).motion
+    assert m.hand == "left"
+    np.testing.assert_array_equal(m.hand_vertex_ids,
+                                  hand_regions(smplx, "left")[0].cpu().numpy())
+    wrist = m.joints[:, smplx.joint_index("left_wrist")]
+    anny_wrist = left.joints[:, anny_body.joint_index("wrist.L")]
+    assert np.linalg.norm(wrist[-1] - anny_wrist[-1]) < 0.08
