@@ -10,9 +10,9 @@ torch nor the models; ``goalgrasp.generate`` imports what generation needs.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
+from goalgrasp._lazy import lazy_names
 from goalgrasp._version import __version__
 
 if TYPE_CHECKING:
@@ -30,13 +30,4 @@ __all__ = ["__version__", "Motion", "create_body", "generate", "generate_batch",
            "load_motion", "save_motion", "standing_pose"]
 
 
-def __getattr__(name: str) -> Any:
-    if name in _PUBLIC:
-        value = getattr(importlib.import_module(_PUBLIC[name]), name)
-        globals()[name] = value  # later lookups skip this function
-        return value
-    raise AttributeError(f"module 'goalgrasp' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_PUBLIC))
+__getattr__, __dir__ = lazy_names(__name__, _PUBLIC)

@@ -168,7 +168,9 @@ class AnnyBody(BodyModel):
             ("orientation_blendshapes", pack.orientation_blendshapes),
             ("faces", pack.faces),
         ):
-            self.register_buffer(name, value.clone(), persistent=False)
+            # One copy out of the shared pack: converted to ``dtype`` (floats) or cloned.
+            value = value.to(dtype, copy=True) if value.is_floating_point() else value.clone()
+            self.register_buffer(name, value, persistent=False)
         self.to(dtype)
         self.regions: VertexRegions = self._compute_regions()
 

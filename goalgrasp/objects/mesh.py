@@ -228,7 +228,7 @@ def make_object(
             "pass a solid object, not a plane or a line."
         )
     scale = _unit_scale(float(extents.max()), units, label)
-    watertight = bool(mesh.is_watertight)
+    watertight = is_watertight(mesh.faces)
     if watertight:
         trimesh.repair.fix_normals(mesh, multibody=True)
     else:
