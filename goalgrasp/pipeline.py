@@ -91,10 +91,13 @@ def resolve_start(
     start_position: Sequence[float] | None = None,
     start_heading: float | None = None,
     start_pose: tuple[torch.Tensor, torch.Tensor] | None = None,
+    legs: str = "apose",
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """The start pose: ``start_pose`` as given, else the standing pose at ``start_position``
     (default: :data:`START_DISTANCE` from the object centre on its -x side) facing
-    ``start_heading`` (radians from +x; default: towards the object).
+    ``start_heading`` (radians from +x; default: towards the object), with ``legs`` as
+    :func:`~goalgrasp.body.standing.standing_pose` (the MNet's ``start_legs``: the start it
+    learned from).
 
     Args:
         body: the body model; shape: (1, S).
@@ -141,7 +144,7 @@ def resolve_start(
         rot, trans = standing_pose(body, shape.to(body.device, body.dtype),
                                    torch.as_tensor(xy[None], dtype=body.dtype, device=body.device),
                                    torch.tensor([float(start_heading)], dtype=body.dtype,
-                                                device=body.device))
+                                                device=body.device), legs=legs)
     return rot[0].float(), trans[0].float()
 
 
@@ -285,7 +288,8 @@ def generate(
         shp = _shape(body_model, shape)
         start_r, start_t = resolve_start(body_model, shp.to(body_model.device),
                                          np.asarray(placed.centre, np.float64),
-                                         start_position, start_heading, start_pose)
+                                         start_position, start_heading, start_pose,
+                                         legs=mnet.start_legs)
         # The mirror plane: the given heading as is (an axis-aligned plane mirrors exactly).
         heading = (float(start_heading) if start_heading is not None
                    else float(heading_angle(start_r[0].double())))
@@ -347,7 +351,8 @@ def _generate(object, object_position, object_yaw, shape, start_position, start_
     shp = _shape(body_model, shape)
     check_graspable(obj, body_model, shp)
     start_r, start_t = resolve_start(body_model, shp.to(body_model.device), centre,
-                                     start_position, start_heading, start_pose)
+                                     start_position, start_heading, start_pose,
+                                     legs=mnet.start_legs)
     sup = make_support(support, placed, start_t[:2].cpu().numpy())
     distance = None if sup.empty else sup.signed_distance
     times: dict[str, float] = {}

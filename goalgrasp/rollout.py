@@ -61,10 +61,15 @@ class MotionModel:
         body: the body backend it was trained for.
         bps: the goal-hand BPS basis it was trained with.
         features: the window settings it was trained with.
+        start_legs: the legs of the start poses it learned from (``standing_pose``'s
+            ``legs``): ``"relaxed"`` for networks trained on the CMU-walk corpus, ``"apose"``
+            for older ones (their checkpoints do not say); ``generate`` starts from it.
     """
 
     def __init__(self, net: MNet, body: BodyModel, bps: BPSBasis,
-                 features: MNetFeatureConfig) -> None:
+                 features: MNetFeatureConfig, start_legs: str = "apose") -> None:
+        if start_legs not in ("relaxed", "apose"):
+            raise ValueError(f"start_legs must be 'relaxed' or 'apose', got {start_legs!r}.")
         if net.config.past_frames != features.past_frames or (
                 net.config.goal_body != features.goal_body) or (
                 net.config.contacts != features.contacts):
@@ -74,6 +79,7 @@ class MotionModel:
         self.body = body
         self.bps = bps
         self.features = features
+        self.start_legs = start_legs
         self.hand = region_positions(body, body.regions.right_hand_sample)
         self.feet = foot_positions(body)
 
@@ -95,7 +101,8 @@ class MotionModel:
         net = MNet(MNetConfig.from_dict(ckpt.model_config))
         net.load_state_dict(ckpt.model_state)
         features = MNetFeatureConfig.from_dict(ckpt.extra.get("features", {}))
-        return cls(net.to(device), body.to(device), bps.to(device), features)
+        return cls(net.to(device), body.to(device), bps.to(device), features,
+                   start_legs=ckpt.extra.get("start_legs", "apose"))
 
     @property
     def device(self) -> torch.device:

@@ -138,6 +138,9 @@ class MNetTrainConfig:
     train.monitor: also the learning-rate schedule's and early stopping's)."""
     body_model: str = "anny"
     """Body backend the data was made for."""
+    start_legs: str = "relaxed"
+    """Legs of the corpus's start poses (``standing_pose``'s ``legs``; the corpus makes
+    relaxed starts): saved with the weights, ``generate`` starts from it."""
     device: str | None = None
     """"cpu", "cuda" or None (CUDA when available)."""
     output_stat_windows: int = 8192
@@ -417,6 +420,7 @@ def train_mnet(data_dir: PathLike, out_dir: PathLike, config: MNetTrainConfig | 
     meta = checkpoint_meta("mnet", model.config.to_dict(), body, bps, config, frame="body")
     meta["extra"]["noise"] = config.noise.to_dict()
     meta["extra"]["rollout"] = ro.to_dict()
+    meta["extra"]["start_legs"] = config.start_legs
     validation = None if ro.val_sequences == 0 else RolloutValidation(
         val_set, bps, config.features, ro.val_sequences, ro.val_seconds, ctx.device)
     task = MNetTask(body, config.loss, ctx.device, rollout=ro, features=config.features,

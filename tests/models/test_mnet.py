@@ -215,6 +215,7 @@ def test_train_cli_writes_checkpoints_and_the_round_trip_is_exact(tmp_path, run,
     model = MotionModel.load(run / "checkpoints" / "latest.pt", body=anny_body)
     windows = MNetWindowDataset(run / "features", "validation", model.features, anny_body)
     assert model.net.config.contacts and model.features.contacts  # new runs: contacts on
+    assert model.start_legs == "relaxed"  # new runs learn the corpus's relaxed starts
     batch = windows.__getitems__([0, 3, 7])
     out1 = model.net(WindowInputs.from_dict(batch))
     ckpt = load_checkpoint(run / "checkpoints" / "latest.pt", kind="mnet")
@@ -338,6 +339,24 @@ def test_generate_end_to_end(generated, anny_body):
         assert m.meta["sample"] == i and m.meta["mnet_steps"] >= 1
     with pytest.raises(FileNotFoundError, match="train mnet"):
         generate("mug", (1.0, 0.5, 0.75), gnet=gnet, mnet=Path("/nonexistent/mnet.pt"))
+
+
+def test_generate_starts_from_the_legs_the_mnet_learned(generated, anny_body):
+    motions, gnet, kwargs = generated
+    placed = place_object(builtin_object("mug"), (1.0, 0.5, 0.75), 0.4)
+    centre = np.asarray(placed.centre)
+    apose = resolve_start(anny_body, anny_body.default_shape(), centre)
+    relaxed = resolve_start(anny_body, anny_body.default_shape(), centre, legs="relaxed")
+    assert still_model(anny_body).start_legs == "apose"  # checkpoints that do not say
+    assert_close(torch.as_tensor(motions[0].rotations[0]), apose[0], 1e-6, "A-pose start")
+    mnet = still_model(anny_body)
+    mnet.start_legs = "relaxed"
+    kw = {**kwargs, "samples": 1, "mnet": mnet}
+    first = generate("mug", (1.0, 0.5, 0.75), 0.4, **kw)[0]
+    assert_close(torch.as_tensor(first.rotations[0]), relaxed[0], 1e-6, "relaxed start")
+    assert (relaxed[0] - apose[0]).abs().max() > 0.05  # the two starts differ
+    with pytest.raises(ValueError, match="start_legs must be 'relaxed' or 'apose'"):
+        MotionModel(mnet.net, anny_body, mnet.bps, mnet.features, start_legs="wide")
 
 
 def test_motion_metrics(generated, anny_body):
