@@ -10,12 +10,11 @@ since the real files are licensed.
 from __future__ import annotations
 
 import argparse
-import statistics
 import tempfile
-import time
 from pathlib import Path
 
 import torch
+from _timing import median_seconds
 
 from goalgrasp.body import create_body
 from goalgrasp.body.smplx_synthetic import write_synthetic_smplx
@@ -23,13 +22,7 @@ from goalgrasp.objects import ObjectSurface, builtin_object, place_object
 
 
 def _median_ms(fn, repeats: int) -> float:
-    fn()  # warm-up
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return 1e3 * statistics.median(times)
+    return 1e3 * median_seconds(fn, repeats)
 
 
 def bench_body(body, repeats: int) -> list[str]:

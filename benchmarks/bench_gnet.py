@@ -13,12 +13,11 @@ behaviour may.
 from __future__ import annotations
 
 import argparse
-import statistics
 import tempfile
-import time
 from pathlib import Path
 
 import torch
+from _timing import median_seconds
 
 from goalgrasp.body import create_body
 from goalgrasp.goal_grasp import GoalGraspModel
@@ -42,12 +41,7 @@ def _random_model(body) -> GoalGraspModel:
 
 
 def _time(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    return median_seconds(fn, repeats, warmup=False)
 
 
 def main() -> None:

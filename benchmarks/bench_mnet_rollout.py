@@ -20,14 +20,13 @@ from __future__ import annotations
 
 import argparse
 import math
-import statistics
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 import roma
 import torch
+from _timing import median_seconds
 
 from goalgrasp.body import create_body, standing_pose
 from goalgrasp.data import Sequence, save_sequence
@@ -60,16 +59,6 @@ def glide(body, seed: int, frames: int) -> Sequence:
                     translation=trans, object_source=obj.source, object_name=obj.name,
                     object_pose=np.repeat(placed.pose[None], frames, 0),
                     grasp_frame=frames - 1, split="validation" if seed % 4 == 3 else "train")
-
-
-def median_seconds(fn, repeats: int) -> float:
-    fn()  # warm-up
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def main() -> None:
