@@ -117,9 +117,7 @@ class TrainCommand:
             cleanup_distributed(ctx)
         if ctx.is_main and config.train.progress:
             last = result.history[-1] if result.history else {}
-            monitor = config.train.monitor
-            if hasattr(config, "resolved"):
-                monitor = config.resolved().train.monitor
+            monitor = result.monitor
             sys.stderr.write(f"{self.label}: {len(result.history)} epochs, best "
                              f"{monitor.replace('_', ' ')} {result.best_metric} (epoch "
                              f"{result.best_epoch}), last {last.get('val_' + monitor)}; "

@@ -109,6 +109,8 @@ class TrainResult:
     stopped_early: bool
     latest: Path
     best: Path
+    monitor: str = "vertex_error"
+    """The validation metric ``best_metric`` is of (``TrainConfig.monitor``)."""
 
 
 def seed_everything(seed: int) -> None:
@@ -258,7 +260,8 @@ class Trainer:
             if writer is not None:
                 writer.close()
         return TrainResult(history=history, best_metric=best, best_epoch=best_epoch,
-                           stopped_early=stopped, latest=self.latest, best=self.best)
+                           stopped_early=stopped, latest=self.latest, best=self.best,
+                           monitor=self.config.monitor)
 
     def _train_epoch(self, model, optimizer, loader, epoch, writer
                      ) -> tuple[dict[str, float], int]:
