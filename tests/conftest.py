@@ -16,7 +16,7 @@ import torch
 from goalgrasp.body import standing_pose
 from goalgrasp.body.smplx_file import SMPLX_PARENTS
 from goalgrasp.motion import Motion
-from goalgrasp.objects import builtin_object, place_object
+from goalgrasp.objects import ObjectSurface, builtin_object, place_object
 
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
@@ -117,6 +117,30 @@ def scripted_motion(body, frames: int = 60, object_name: str = "mug") -> Motion:
     placed = place_object(builtin_object(object_name), [0.75, -0.2, 0.8], 0.4)
     return Motion.from_parameters(body, rot, trans, shape[0], placed, grasp_frame=frames - 1,
                                   meta={"seed": 0, "test": True})
+
+
+def tiny_refine_scene(body) -> tuple[tuple, torch.Tensor]:
+    """A GNet refinement input: the standing body with its right arm pushed away from a
+    sphere beside its palm. Returns ``(args, hand)``: ``refine_grasps``' arguments before
+    ``config`` (rotations, translation, shape, hand-to-object offsets, head direction,
+    surface, object pose) and (K, 3) the hand-sample vertices of the unpushed arm."""
+    r = body.regions
+    shape = body.default_shape()
+    rot, trans = standing_pose(body, shape)
+    hand = body(rot, trans, shape, r.right_hand_sample).vertices[0]
+    obj = builtin_object("sphere")
+    centre = hand.mean(0) + torch.tensor([0.0, -0.045, 0.0])  # beside the palm
+    placed = place_object(obj, [float(centre[0]), float(centre[1]), float(centre[2]) - 0.035])
+    surface = ObjectSurface.from_object(obj)
+    pose = torch.as_tensor(placed.pose)[None]
+    local = (hand[None] - pose[:, :3, 3]) @ pose[0, :3, :3]
+    target = surface.nearest(local).points - local
+    head = body(rot, trans, shape, r.head_pair).vertices[0]
+    bad = rot.clone()
+    for name, angle in (("upperarm01.R", 0.15), ("lowerarm01.R", -0.2)):
+        bad[0, body.joint_index(name)] = roma.rotvec_to_rotmat(
+            torch.tensor([angle, 0.0, angle])) @ bad[0, body.joint_index(name)]
+    return (bad, trans + 0.01, shape, target, (head[1] - head[0])[None], surface, pose), hand
 
 
 # --- SMPL-X written from the published formulas (plain numpy float64, independent of the backend)

@@ -37,7 +37,7 @@ from goalgrasp.objects.sdf_grid import SDFGrid, grid_offsets
 from goalgrasp.refine import GNetRefineConfig, refine_grasps
 from goalgrasp.train import TrainConfig, export_weights, save_checkpoint
 from goalgrasp.train.gnet import GNetLossConfig, GNetTask, GNetTrainConfig, train_gnet
-from tests.conftest import assert_close
+from tests.conftest import assert_close, tiny_refine_scene
 
 ROOT = Path(__file__).resolve().parents[2]
 TINY = ["--epochs", "{epochs}", "--batch-size", "4", "--width", "32", "--blocks", "1",
@@ -309,26 +309,11 @@ def test_ddp_two_process_gloo(tmp_path, data):
 # --- refinement -------------------------------------------------------------------------------
 def test_refinement_improves_the_offsets_term(anny_body):
     body, r = anny_body, anny_body.regions
-    shape = body.default_shape()
-    rot, trans = standing_pose(body, shape)
-    hand = body(rot, trans, shape, r.right_hand_sample).vertices[0]
-    obj = builtin_object("sphere")
-    centre = hand.mean(0) + torch.tensor([0.0, -0.045, 0.0])  # beside the palm
-    placed = place_object(obj, [float(centre[0]), float(centre[1]), float(centre[2]) - 0.035])
-    surface = ObjectSurface.from_object(obj)
-    pose = torch.as_tensor(placed.pose)[None]
-    local = (hand[None] - pose[:, :3, 3]) @ pose[0, :3, :3]
-    target = surface.nearest(local).points - local
-    head = body(rot, trans, shape, r.head_pair).vertices[0]
-    head = (head[1] - head[0])[None]
-    bad = rot.clone()
-    for name, angle in (("upperarm01.R", 0.15), ("lowerarm01.R", -0.2)):
-        bad[0, body.joint_index(name)] = roma.rotvec_to_rotmat(
-            torch.tensor([angle, 0.0, angle])) @ bad[0, body.joint_index(name)]
-    res = refine_grasps(body, bad, trans + 0.01, shape, target, head, surface, pose,
-                        GNetRefineConfig(iterations=60))
+    args, hand = tiny_refine_scene(body)
+    bad, trans, shape, target, head, surface, pose = args
+    res = refine_grasps(body, *args, GNetRefineConfig(iterations=60))
     assert float(res.after["offsets"]) < 0.5 * float(res.before["offsets"])
-    v_bad = body(bad, trans + 0.01, shape, r.right_hand_sample).vertices[0]
+    v_bad = body(bad, trans, shape, r.right_hand_sample).vertices[0]
     v_ref = body(res.rotations, res.translation, shape, r.right_hand_sample).vertices[0]
     assert (v_ref - hand).norm(dim=-1).mean() < 0.5 * (v_bad - hand).norm(dim=-1).mean()
     with pytest.raises(ValueError, match="one surface or one per pose"):

@@ -6,10 +6,9 @@ import pytest
 import roma
 import torch
 
-from goalgrasp.body.standing import standing_pose
-from goalgrasp.objects import ObjectSurface, builtin_object, place_object
 from goalgrasp.refine import GNetRefineConfig, refine_grasps
 from goalgrasp.refine.gnet_lm import active_joints, skinning_mix, vertex_jacobian
+from tests.conftest import tiny_refine_scene
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 
@@ -46,27 +45,6 @@ def test_the_vertex_jacobian_matches_finite_differences(anny_body64):
     assert body.joint_index("finger2-1.L") not in active.tolist()
 
 
-def _tiny_scene(body):
-    """A standing body, a sphere beside its palm and a pushed-away arm (as test_gnet's)."""
-    r = body.regions
-    shape = body.default_shape()
-    rot, trans = standing_pose(body, shape)
-    hand = body(rot, trans, shape, r.right_hand_sample).vertices[0]
-    obj = builtin_object("sphere")
-    centre = hand.mean(0) + torch.tensor([0.0, -0.045, 0.0])
-    placed = place_object(obj, [float(centre[0]), float(centre[1]), float(centre[2]) - 0.035])
-    surface = ObjectSurface.from_object(obj)
-    pose = torch.as_tensor(placed.pose)[None]
-    local = (hand[None] - pose[:, :3, 3]) @ pose[0, :3, :3]
-    target = surface.nearest(local).points - local
-    head = body(rot, trans, shape, r.head_pair).vertices[0]
-    bad = rot.clone()
-    for name, angle in (("upperarm01.R", 0.15), ("lowerarm01.R", -0.2)):
-        bad[0, body.joint_index(name)] = roma.rotvec_to_rotmat(
-            torch.tensor([angle, 0.0, angle])) @ bad[0, body.joint_index(name)]
-    return bad, trans + 0.01, shape, target, (head[1] - head[0])[None], surface, pose
-
-
 def _total(res, cfg: GNetRefineConfig, which: str = "after") -> float:
     """The weighted loss of a result's terms (``after`` or ``before``)."""
     w = {"offsets": cfg.offsets, "head": cfg.head, "pose": 1.0, "translation": cfg.translation,
@@ -75,7 +53,7 @@ def _total(res, cfg: GNetRefineConfig, which: str = "after") -> float:
 
 
 def test_lm_lowers_the_loss_and_matches_adam_on_a_tiny_scene(anny_body):
-    args = _tiny_scene(anny_body)
+    args, _ = tiny_refine_scene(anny_body)
     adam_cfg, lm_cfg = GNetRefineConfig(iterations=200), GNetRefineConfig(solver="lm")
     adam = refine_grasps(anny_body, *args, config=adam_cfg)
     lm = refine_grasps(anny_body, *args, config=lm_cfg)
@@ -91,7 +69,7 @@ def test_lm_lowers_the_loss_and_matches_adam_on_a_tiny_scene(anny_body):
 
 
 def test_lm_grasps_of_a_batch_are_independent(anny_body):
-    rot, trans, shape, target, head, surface, pose = _tiny_scene(anny_body)
+    (rot, trans, shape, target, head, surface, pose), _ = tiny_refine_scene(anny_body)
     cfg = GNetRefineConfig(solver="lm", lm_iterations=4)
     one = refine_grasps(anny_body, rot, trans, shape, target, head, surface, pose, cfg)
     two = refine_grasps(anny_body, rot.expand(2, -1, -1, -1), trans.expand(2, -1),
