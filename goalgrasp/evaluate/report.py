@@ -170,7 +170,8 @@ def results_markdown(results: dict[str, Any]) -> str:
                   f"{results['counts']['scenarios']} scenarios on "
                   f"{results['counts']['objects']} objects ({cfg['objects']}), "
                   f"{cfg['samples']} sample(s) each, seed {cfg['seed']}, refinement "
-                  f"{'on' if cfg['refine'] else 'off'}; GNet {cfg['gnet'] or 'shipped'}, MNet "
+                  f"{'on' if cfg['refine'] else 'off'} (GNet solver "
+                  f"{cfg.get('gnet_solver', 'adam')}); GNet {cfg['gnet'] or 'shipped'}, MNet "
                   f"{cfg['mnet'] or 'shipped'}"]
         if results["counts"].get("failed_scenarios"):
             lines.append(f"- failed scenarios: {results['counts']['failed_scenarios']} "

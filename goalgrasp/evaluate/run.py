@@ -101,6 +101,8 @@ class EvaluateConfig:
     """MNet checkpoint (None: the shipped weights)."""
     refine: bool = True
     """Run the GNet and MNet refinements."""
+    gnet_solver: str = "adam"
+    """The GNet refinement's solver, ``GNetRefineConfig.solver``: adam or lm."""
     support: str = "table"
     """What the objects rest on, as ``generate --support`` takes it (default: a corpus-sized
     table under each object, its top the object's bottom)."""
@@ -168,6 +170,8 @@ def _fingerprint(cfg: EvaluateConfig) -> str:
            "support": cfg.support}
     if cfg.hand != "right":  # right-hand runs keep the fingerprints they had
         key["hand"] = cfg.hand
+    if cfg.gnet_solver != "adam":  # likewise Adam runs
+        key["gnet_solver"] = cfg.gnet_solver
     if resolve_device(cfg.device).type != "cpu":  # GPU arithmetic: other rows; CPU runs as before
         key["device"] = resolve_device(cfg.device).type
     return hashlib.sha1(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
@@ -210,11 +214,13 @@ class _Generator:
 
     def __init__(self, cfg: EvaluateConfig, objects: dict[str, EvalObject]) -> None:
         from goalgrasp.goal_grasp import GoalGraspModel
+        from goalgrasp.refine.gnet_refine import GNetRefineConfig
         from goalgrasp.rollout import MotionModel
 
         self.cfg, self.objects = cfg, objects
         dev = resolve_device(cfg.device)
         self.gnet = GoalGraspModel.load(cfg.gnet, device=dev)
+        self.gnet.refine_config = GNetRefineConfig(solver=cfg.gnet_solver)
         self.mnet = MotionModel.load(cfg.mnet, body=self.gnet.body, device=dev)
         # The metrics and pictures read the motions' arrays with a CPU body.
         self.body = self.gnet.body if dev.type == "cpu" else GoalGraspModel.load(cfg.gnet).body
@@ -303,6 +309,8 @@ def run_evaluation(cfg: EvaluateConfig) -> dict[str, Any]:
                          "reference data only")
     if isinstance(cfg.samples, bool) or cfg.samples < 1:
         raise ValueError(f"--samples must be at least 1, got {cfg.samples}")
+    if cfg.gnet_solver not in ("adam", "lm"):
+        raise ValueError(f"--gnet-solver must be adam or lm, got {cfg.gnet_solver!r}")
     check_backend(cfg.workers, cfg.ray)
     resolve_device(cfg.device)  # no GPU for "cuda": the one-line error before any file
     if cfg.max_reference is not None and cfg.max_reference < 1:
@@ -421,6 +429,8 @@ def add_evaluate_parser(subparsers: Any, help: str | None = None) -> argparse.Ar
     p.add_argument("--gnet", default=None, help="a GNet checkpoint (default: shipped)")
     p.add_argument("--mnet", default=None, help="an MNet checkpoint (default: shipped)")
     p.add_argument("--no-refine", action="store_true", help="skip the GNet/MNet refinements")
+    p.add_argument("--gnet-solver", default="adam", choices=["adam", "lm"],
+                   help="the GNet refinement's solver (lm: Levenberg-Marquardt, docs/gnet.md)")
     p.add_argument("--support", default="table", metavar="SUPPORT",
                    help="what the objects rest on: table (default), none, box:W,D,H or a mesh "
                    "file, as in generate")
@@ -463,7 +473,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
         max_reference=args.max_reference,
         cmu=tuple(args.cmu) if isinstance(args.cmu, list) else args.cmu, gnet=args.gnet,
         mnet=args.mnet,
-        refine=not args.no_refine, support=args.support, hand=args.hand,
+        refine=not args.no_refine, gnet_solver=args.gnet_solver, support=args.support,
+        hand=args.hand,
         gso_dir=args.gso_dir, smplx_model=args.smplx_model,
         grid_max=args.grid_max, save_motions=args.save_motions, restart=args.restart,
         progress=not args.quiet, workers=args.workers, ray=args.ray, device=args.device)

@@ -284,6 +284,17 @@ def test_evaluate_end_to_end_resumes_and_refuses_another_config(tmp_path, capsys
     with pytest.raises(ValueError, match="another configuration"):
         run_evaluation(EvaluateConfig(out=out, objects="mug", heights=(0.8,), seed=1,
                                       progress=False))
+    with pytest.raises(ValueError, match="another configuration"):  # the solver is part of it
+        run_evaluation(EvaluateConfig(out=out, objects="mug", heights=(0.8,), gnet_solver="lm",
+                                      progress=False))
+
+
+def test_the_gnet_solver_reaches_the_refinement(tmp_path):
+    from goalgrasp.evaluate.run import _Generator
+
+    gen = _Generator(EvaluateConfig(out=tmp_path / "o", objects="mug", gnet_solver="lm"), {})
+    assert gen.gnet.refine_config.solver == "lm"
+    assert _Generator(EvaluateConfig(out=tmp_path / "o"), {}).gnet.refine_config.solver == "adam"
 
 
 def _walking_sequence(body, frames: int = 24):
@@ -333,6 +344,8 @@ def test_reference_mode_measures_sequences_and_mocap(anny_body, cmu_dir, tmp_pat
 def test_evaluate_errors_are_one_line(tmp_path):
     with pytest.raises(ValueError, match="nothing to evaluate"):
         run_evaluation(EvaluateConfig(out=tmp_path / "o"))
+    with pytest.raises(ValueError, match="--gnet-solver must be adam or lm, got 'sgd'"):
+        run_evaluation(EvaluateConfig(out=tmp_path / "o", objects="mug", gnet_solver="sgd"))
     blocker = tmp_path / "file"
     blocker.write_text("x")
     with pytest.raises(OSError, match="cannot write to output folder"):
