@@ -67,6 +67,21 @@ def _add_hand(parser: argparse.ArgumentParser) -> None:
                         help="the grasping hand; auto: chosen per scene (docs/hands.md)")
 
 
+def _add_gnet_solver(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--gnet-solver", default=None, choices=["adam", "lm"],
+                        help="the GNet refinement's solver (default: GNetRefineConfig's; lm: "
+                        "Levenberg-Marquardt, docs/gnet.md)")
+
+
+def _gnet_options(args: argparse.Namespace) -> dict:
+    """``generate``'s keyword for ``--gnet-solver``: nothing when the flag is not given."""
+    if args.gnet_solver is None:
+        return {}
+    from goalgrasp.refine.gnet_refine import GNetRefineConfig
+
+    return {"gnet_refine_config": GNetRefineConfig(solver=args.gnet_solver)}
+
+
 def _add_support(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--support", default="table", metavar="SUPPORT",
                         help="what the object rests on: table (default: a table whose top is "
@@ -172,6 +187,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     add_device_argument(p)
     _add_support(p)
     _add_hand(p)
+    _add_gnet_solver(p)
     _add_common(p)
 
     p = sub.add_parser("grasp", help="goal grasps of a placed object by GNet (default weights)")
@@ -184,6 +200,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, type=Path, help="output folder")
     _add_support(p)
     _add_hand(p)
+    _add_gnet_solver(p)
     add_device_argument(p)
     _add_common(p)
 
@@ -321,7 +338,7 @@ def _cmd_generate(args: argparse.Namespace) -> int | None:
     motions = generate(obj, obj_position, math.radians(args.object_yaw), start_position=start,
                        start_heading=heading, samples=args.samples, seed=args.seed, body=runner,
                        gnet=args.gnet, mnet=args.mnet, progress=not args.quiet,
-                       support=args.support, hand=args.hand, device=dev)
+                       support=args.support, hand=args.hand, device=dev, **_gnet_options(args))
     with _staging(args.out) as stage:
         write_motions(stage, motions, formats, body, progress=not args.quiet)
     frames = ", ".join(str(m.num_frames) for m in motions)
@@ -347,7 +364,8 @@ def _cmd_grasp(args: argparse.Namespace) -> None:
     motions = grasp(obj, obj_position, math.radians(args.object_yaw), start_position=start,
                     samples=args.samples, seed=args.seed, refine=not args.no_refine,
                     gnet=(model := GoalGraspModel.load(args.weights, device=dev)),
-                    support=args.support, hand=args.hand, device=dev)
+                    support=args.support, hand=args.hand, device=dev,
+                    refine_config=_gnet_options(args).get("gnet_refine_config"))
     writer = model.body if dev.type == "cpu" else GoalGraspModel.load(args.weights).body
     with _staging(args.out) as stage:
         for i, motion in enumerate(motions):

@@ -418,6 +418,7 @@ def grasp(
     support: Support | str | Path | None = "table",
     hand: str = "right",
     device: str | torch.device | None = None,
+    refine_config: GNetRefineConfig | None = None,
 ) -> list[Motion]:
     """``samples`` GNet goal grasps of a placed object, each a one-frame
     :class:`~goalgrasp.motion.Motion` carrying the support (the ``goalgrasp grasp`` command).
@@ -432,6 +433,8 @@ def grasp(
             plane through the start and the object's centre.
         device: where GNet and its refinement run (as :func:`generate`; None: ``gnet``'s
             device when it is a model, else the CPU).
+        refine_config: the refinement's settings, its ``solver`` included (default: the
+            model's ``refine_config``).
     Raises:
         ValueError: an object wider than a hand, a bad support (one line).
     """
@@ -457,7 +460,7 @@ def grasp(
         object_position, object_yaw = mirror_placement(reflection, object_position, object_yaw)
         placed = place_object(obj, object_position, object_yaw)
     grasps = model.sample(obj, object_position, object_yaw, start_position=start, n=samples,
-                          seed=seed, refine=refine,
+                          seed=seed, refine=refine, refine_config=refine_config,
                           support=None if sup.empty else sup.signed_distance)
     motions = [Motion.from_parameters(
         model.body, grasps.rotations[i:i + 1], grasps.translation[i:i + 1], grasps.shape[i],

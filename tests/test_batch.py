@@ -128,6 +128,22 @@ def test_generate_batch_command_reports_bad_lines(tmp_path, capsys):
     assert "--ray must be" in capsys.readouterr().err
 
 
+def test_generate_batch_command_passes_the_gnet_solver(monkeypatch, tmp_path):
+    import goalgrasp.batch
+
+    seen = {}
+
+    def stand_in(*args, **kwargs):
+        seen.update(kwargs)
+        return {"failed": [], "ok": 0, "scenes": 0, "new": 0, "index": "index.jsonl"}
+
+    monkeypatch.setattr(goalgrasp.batch, "generate_batch", stand_in)
+    scenes = write_scenes(tmp_path / "s.jsonl", ['{"object": "mug"}'])
+    assert main(["generate", "--batch", str(scenes), "--gnet-solver", "lm", "--out",
+                 str(tmp_path / "o"), "--quiet"]) == 0
+    assert seen["options"]["gnet_refine_config"].solver == "lm"
+
+
 def test_the_models_are_loaded_once_per_process(anny_body):
     from goalgrasp.model_cache import cached_models
     from goalgrasp.pipeline import _models

@@ -177,3 +177,50 @@ def test_help_is_quick_to_build_and_complete():
         out = subprocess.run([sys.executable, "-c", code, *words], capture_output=True,
                              text=True, check=True).stdout
         assert option in out, words
+
+
+class _Stop(Exception):
+    """Raised by a stand-in to end a command once it has seen its arguments."""
+
+
+@pytest.mark.parametrize("flags", [[], ["--body", "smplx", "--smplx-model", "model.npz"]])
+def test_generate_gnet_solver_reaches_the_pipeline(monkeypatch, tmp_path, flags):
+    import goalgrasp.cli_retarget
+    import goalgrasp.pipeline
+    import goalgrasp.retarget.generate
+
+    seen = {}
+
+    def stand_in(*args, **kwargs):
+        seen.update(kwargs)
+        raise _Stop
+
+    monkeypatch.setattr(goalgrasp.pipeline, "generate", stand_in)
+    monkeypatch.setattr(goalgrasp.retarget.generate, "generate_smplx", stand_in)
+    monkeypatch.setattr(goalgrasp.cli_retarget, "_smplx_body", lambda args: (None, None, "male"))
+    with pytest.raises(_Stop):
+        main(["generate", "--gnet-solver", "lm", "--out", str(tmp_path / "o"), *flags])
+    assert seen["gnet_refine_config"].solver == "lm"
+    seen.clear()
+    with pytest.raises(_Stop):  # without the flag the pipeline keeps the model's own settings
+        main(["generate", "--out", str(tmp_path / "o"), *flags])
+    assert "gnet_refine_config" not in seen
+
+
+def test_grasp_gnet_solver_reaches_the_refinement(anny_body, monkeypatch, tmp_path):
+    import goalgrasp.goal_grasp
+
+    solvers = []
+    real = goalgrasp.goal_grasp.refine_grasps
+
+    def recording(*args, **kwargs):
+        solvers.append(args[8].solver)  # the config, after the body's inputs
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(goalgrasp.goal_grasp, "refine_grasps", recording)
+    assert main(["grasp", "--object", "mug", "--gnet-solver", "lm", "--out",
+                 str(tmp_path / "g"), "--quiet"]) == 0
+    assert solvers == ["lm"]
+    with pytest.raises(SystemExit) as exit_:  # argparse names the choices
+        main(["generate", "--object", "mug", "--gnet-solver", "sgd", "--out", str(tmp_path)])
+    assert exit_.value.code == 2
