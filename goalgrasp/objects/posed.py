@@ -136,14 +136,21 @@ class PosedSurfaces:
         rot, trans = pose[:, :3, :3], pose[:, :3, 3]
         return (flat[sel] - trans[:, None]) @ rot, rot, sel
 
-    def signed_distance(self, points: torch.Tensor) -> torch.Tensor:
+    def signed_distance(self, points: torch.Tensor, faces: torch.Tensor | None = None
+                        ) -> torch.Tensor:
         """(B, ...) signed distances of world ``points`` (B, ..., 3) to each item's object,
-        meters, negative inside; differentiable w.r.t. ``points``."""
+        meters, negative inside; differentiable w.r.t. ``points``. ``faces`` (B, ...): the
+        triangles of :meth:`nearest_faces` to measure to (exact surfaces; grids ignore it)."""
         flat = self._flat(points)
+        flat_faces = None if faces is None else faces.reshape(flat.shape[:2])
         parts, order = [], []
         for surface, rows in self._groups:
             local, _, sel = self._local(flat, rows)
-            parts.append(_signed(surface, local))
+            if flat_faces is None or isinstance(surface, SDFGrid):
+                parts.append(_signed(surface, local))
+            else:
+                parts.append(surface.signed_distance(
+                    local.to(surface.device, surface.dtype), flat_faces[sel]).to(local))
             order.append(sel)
         out = flat.new_empty(flat.shape[:2])
         if parts:
@@ -151,6 +158,24 @@ class PosedSurfaces:
         return out.reshape(points.shape[:-1])
 
     __call__ = signed_distance
+
+    def nearest_faces(self, points: torch.Tensor, near: torch.Tensor | None = None
+                      ) -> torch.Tensor:
+        """(B, ...) int64 each point's nearest triangle of its item's object (no gradient;
+        zeros for SDF grids, which have none); ``near``: the triangles of an earlier call,
+        walked from instead of searching (:meth:`ObjectSurface.nearest_faces`)."""
+        flat = self._flat(points)
+        flat_near = None if near is None else near.reshape(flat.shape[:2])
+        out = torch.zeros(flat.shape[:2], dtype=torch.int64, device=flat.device)
+        with torch.no_grad():
+            for surface, rows in self._groups:
+                if isinstance(surface, SDFGrid):
+                    continue
+                local, _, sel = self._local(flat.detach(), rows)
+                start = None if flat_near is None else flat_near[sel]
+                found = surface.nearest_faces(local.to(surface.device, surface.dtype), start)
+                out[sel] = found.to(out.device)
+        return out.reshape(points.shape[:-1])
 
     def nearest(self, points: torch.Tensor) -> PosedQuery:
         """Offsets to the nearest surface point and signed distances of world ``points``

@@ -383,10 +383,19 @@ class ObjectSurface(torch.nn.Module):
                 out.append(best)
         return torch.cat(out)
 
-    def _query(self, points: torch.Tensor) -> SurfaceQuery:
+    def _walked_faces(self, flat: torch.Tensor, faces: torch.Tensor) -> torch.Tensor:
+        """(N,) the nearest of each point's given face and the faces up to two edges away
+        from it (13 candidates, repeats allowed; no gradient). Where the nearest point is a
+        corner, every face around it is as near, so edge steps suffice."""
+        with torch.no_grad():
+            ring = self.face_neighbours[faces]  # (N, 3)
+            cand = torch.cat([faces[:, None], ring, self.face_neighbours[ring].flatten(1)], 1)
+            return self._argmin_faces(flat.detach(), cand)
+
+    def _query(self, points: torch.Tensor, faces: torch.Tensor | None = None) -> SurfaceQuery:
         flat = self._flat(points)
         lead = points.shape[:-1]
-        face = self._best_faces(flat)
+        face = self._best_faces(flat) if faces is None else faces.reshape(-1).to(flat.device)
         a = self.face_origins[face]
         ab, ac = self.face_edges[face].unbind(-2)
         v, w, code = _closest_weights(flat - a, ab, ac, self.face_gram[face])
@@ -413,10 +422,26 @@ class ObjectSurface(torch.nn.Module):
         """
         return self._query(points)
 
-    def signed_distance(self, points: torch.Tensor) -> torch.Tensor:
+    def signed_distance(self, points: torch.Tensor, faces: torch.Tensor | None = None
+                        ) -> torch.Tensor:
         """(..., P) signed distance of points (..., P, 3) to the surface, meters, negative
-        inside; differentiable w.r.t. ``points`` (the gradient is the outward normal direction)."""
-        return self._query(points).signed_distances
+        inside; differentiable w.r.t. ``points`` (the gradient is the outward normal direction).
+        With ``faces`` (..., P) (from :meth:`nearest_faces`), the distance to those triangles
+        instead of a search: exact where they are still the nearest, larger otherwise."""
+        return self._query(points, faces).signed_distances
+
+    def nearest_faces(self, points: torch.Tensor, near: torch.Tensor | None = None
+                      ) -> torch.Tensor:
+        """(..., P) int64 the nearest triangle of each point (..., P, 3), no gradient. With
+        ``near`` (..., P), each point's triangle of a moment ago: the nearest of the triangles
+        within two edges of it instead of a search (a step of a walk on the mesh, several times
+        cheaper; exact while a point moves less than about a triangle between calls, except
+        where its nearest point jumps, as across a thin wall: search again now and then)."""
+        flat = self._flat(points)
+        if near is None:
+            return self._best_faces(flat).reshape(points.shape[:-1])
+        return self._walked_faces(flat, near.reshape(-1).to(flat.device)).reshape(
+            points.shape[:-1])
 
     def contains(self, points: torch.Tensor) -> torch.Tensor:
         """(..., P) bool: points (..., P, 3) strictly inside the object (signed distance < 0)."""

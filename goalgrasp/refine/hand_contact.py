@@ -6,8 +6,10 @@ right hand's joints (fingers, metacarpals and, more stiffly, the wrist; anatomic
 inside the joint limits) to push every hand vertex out of the object while each finger that
 touched keeps touching: its closest vertex stays within ``contact`` of the surface. The root,
 the body and the arm are untouched. Only the hand vertices near the object (within
-``near``, measured once) enter the optimisation, which keeps it cheap. With a support, those
-vertices are also kept out of it (past the refinements' 3 mm margin).
+``near``, measured once) enter the optimisation, which keeps it cheap, and after the first
+steps their nearest triangles are mostly walked to from the last ones rather than searched for
+(:meth:`~goalgrasp.objects.ObjectSurface.nearest_faces`). With a support, those vertices are
+also kept out of it (past the refinements' 3 mm margin).
 """
 
 from __future__ import annotations
@@ -36,6 +38,8 @@ class FingerSettleConfig:
     window: int = 10             #: steps per convergence window (:mod:`.convergence`)
     lr: float = 0.01             #: Adam step, radians
     near: float = 0.015          #: hand vertices this close to the object (m) take part
+    search_every: int = 5        #: after the first ``window`` steps (the largest moves), a
+    #: full nearest-triangle search every this many steps, walks on the mesh between (1: always)
     contact: float = 0.002       #: a touching finger's closest vertex stays this near (m)
     touch: float = 0.005         #: a finger touches when its closest vertex is this near (m)
     penetration: float = 1e5     #: per m^2 of depth, summed over vertices
@@ -114,10 +118,13 @@ def settle_fingers(
         return rot, angles
 
     stop = Convergence(cfg.window, cfg.tolerance, min_iterations=2 * cfg.window)
-    for _ in range(cfg.iterations):
+    faces = None
+    for step in range(cfg.iterations):
         rot, angles = pose(delta)
         v = poser.vertices(rot)
-        sd = posed.signed_distance(v)
+        search = step < cfg.window or step % max(cfg.search_every, 1) == 0
+        faces = posed.nearest_faces(v, None if search else faces)
+        sd = posed.signed_distance(v, faces)
         loss = cfg.penetration * (mask * torch.relu(-sd).square()).sum()
         if support is not None and cfg.support > 0:
             loss = loss + cfg.support * torch.relu(SUPPORT_MARGIN_M - support(v)).square().sum()

@@ -191,3 +191,21 @@ def test_an_empty_batch_and_one_point_per_item(backends):
     posed = PosedSurfaces(grid, torch.eye(4).expand(3, 4, 4))
     points = torch.rand(3, 3)
     assert torch.equal(posed(points), posed(points[:, None])[:, 0])    # (B, 3): one per item
+
+
+def test_nearest_faces_and_distances_to_them(backends):
+    """Per item, the faces are the item's own search's; measured to them, the distances are
+    the searched ones; a grid item has none (zeros) and ignores them."""
+    surfaces, poses, points = _batch("exact", backends)
+    posed = PosedSurfaces(surfaces, poses)
+    faces = posed.nearest_faces(points)
+    for i, (surface, pose) in enumerate(zip(surfaces, poses, strict=True)):
+        local = ((points[i].double() - pose[:3, 3]) @ pose[:3, :3]).float()
+        assert_close(surface.signed_distance(local, faces[i]), surface.signed_distance(local),
+                     atol=1e-6)  # the item's own nearest triangles (ties aside)
+    assert_close(posed.signed_distance(points, faces), posed.signed_distance(points), atol=1e-7)
+    walked = posed.nearest_faces(points, faces)  # standing still: as near (ties may differ)
+    assert_close(posed.signed_distance(points, walked), posed.signed_distance(points), atol=1e-7)
+    grid = PosedSurfaces(*_batch("grid", backends)[:2])
+    assert not grid.nearest_faces(points).any()
+    assert_close(grid.signed_distance(points, faces), grid.signed_distance(points), atol=0)

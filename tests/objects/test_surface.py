@@ -168,6 +168,31 @@ def test_dense_search_matches_kd_tree(mug):
     torch.testing.assert_close(d_dense, d_tree, atol=1e-6, rtol=0)
 
 
+@pytest.mark.parametrize("name", ["box", "bottle", "mug"])
+def test_walked_faces_follow_points_that_move_a_little(name):
+    """Walking on from a moment-ago triangle finds the searched one for points near the
+    surface moving half a millimetre (on a thin wall, now and then not: the nearest point can
+    jump to the other side); measuring to given faces is the searched distance there, a stale
+    face only ever overestimates, and the walk gradient is the search's."""
+    surface = ObjectSurface.from_object(builtin_object(name))
+    pts = around(surface, 20_000, 0.01, seed=11)
+    pts = pts[surface.signed_distance(pts).abs() < 0.005][:1000]  # where fingers are
+    start = surface.nearest_faces(pts)
+    assert torch.equal(start, surface.nearest(pts).face_index)
+    gen = torch.Generator().manual_seed(12)
+    moved = pts + 0.0005 * torch.randn(pts.shape, generator=gen)
+    walked = surface.nearest_faces(moved, start)
+    searched = surface.signed_distance(moved)
+    error = (surface.signed_distance(moved, walked) - searched).abs()
+    assert float((error > 1e-6).float().mean()) < 0.03 and float(error.max()) < 0.003
+    stale = surface.signed_distance(moved, start)
+    assert (stale.abs() >= searched.abs() - 1e-7).all()
+    moved.requires_grad_(True)
+    surface.signed_distance(moved, walked).sum().backward()
+    torch.testing.assert_close(moved.grad.norm(dim=-1), torch.ones(len(moved)), atol=3e-3,
+                               rtol=0)
+
+
 def test_placed_object_queries_in_the_world_frame():
     obj = builtin_object("mug")
     placed = place_object(obj, (0.6, -0.2, 0.74), 1.1)

@@ -39,6 +39,10 @@ def test_a_sunk_hand_comes_out_and_keeps_touching(anny_body):
     others = torch.ones(body.num_joints, dtype=torch.bool)
     others[body.roles.ids("hand", "right")] = False
     assert torch.equal(settled[:, others], rot[:, others])  # only the hand moved
+    # On a flat face walking to the nearest triangles finds what searching does.
+    searched = settle_fingers(body, rot, trans, shape, surface,
+                              config=FingerSettleConfig(iterations=40, search_every=1))
+    torch.testing.assert_close(settled, searched, atol=1e-5, rtol=0)
 
 
 def test_a_hand_away_from_the_object_is_left_alone(anny_body):
