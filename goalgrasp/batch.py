@@ -418,14 +418,14 @@ def generate_batch(
 def run_batch_command(args: Any) -> int:
     """``goalgrasp generate --batch``: run :func:`generate_batch` from the parsed flags, print
     one summary line; exit code 1 if a scene failed."""
-    from goalgrasp.cli import _gnet_options
+    from goalgrasp.pipeline import gnet_solver_options
 
     report = generate_batch(args.batch, args.out, defaults={k: getattr(args, k)
                                                             for k in SCENE_KEYS},
                             body=args.body, smplx_model=args.smplx_model, gnet=args.gnet,
                             mnet=args.mnet, workers=args.workers, ray=args.ray,
                             retry_failed=args.retry_failed, progress=not args.quiet,
-                            device=args.device, options=_gnet_options(args))
+                            device=args.device, options=gnet_solver_options(args.gnet_solver))
     failed = report["failed"]
     sys.stdout.write(f"{report['ok']} of {report['scenes']} scenes written to {args.out} "
                      f"({report['new']} this run"

@@ -73,15 +73,6 @@ def _add_gnet_solver(parser: argparse.ArgumentParser) -> None:
                         "Levenberg-Marquardt, docs/gnet.md)")
 
 
-def _gnet_options(args: argparse.Namespace) -> dict:
-    """``generate``'s keyword for ``--gnet-solver``: nothing when the flag is not given."""
-    if args.gnet_solver is None:
-        return {}
-    from goalgrasp.refine.gnet_refine import GNetRefineConfig
-
-    return {"gnet_refine_config": GNetRefineConfig(solver=args.gnet_solver)}
-
-
 def _add_support(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--support", default="table", metavar="SUPPORT",
                         help="what the object rests on: table (default: a table whose top is "
@@ -316,7 +307,7 @@ def _cmd_generate(args: argparse.Namespace) -> int | None:
 
     from goalgrasp._device import resolve_device
     from goalgrasp.batch import check_formats, cli_bodies, write_motions
-    from goalgrasp.pipeline import generate
+    from goalgrasp.pipeline import generate, gnet_solver_options
 
     dev = resolve_device(args.device)  # no GPU for cuda: one line, nothing written
     if args.batch is not None:
@@ -338,7 +329,8 @@ def _cmd_generate(args: argparse.Namespace) -> int | None:
     motions = generate(obj, obj_position, math.radians(args.object_yaw), start_position=start,
                        start_heading=heading, samples=args.samples, seed=args.seed, body=runner,
                        gnet=args.gnet, mnet=args.mnet, progress=not args.quiet,
-                       support=args.support, hand=args.hand, device=dev, **_gnet_options(args))
+                       support=args.support, hand=args.hand, device=dev,
+                       **gnet_solver_options(args.gnet_solver))
     with _staging(args.out) as stage:
         write_motions(stage, motions, formats, body, progress=not args.quiet)
     frames = ", ".join(str(m.num_frames) for m in motions)
@@ -353,7 +345,7 @@ def _cmd_grasp(args: argparse.Namespace) -> None:
     from goalgrasp.export import write_glb
     from goalgrasp.goal_grasp import GoalGraspModel
     from goalgrasp.motion import save_motion
-    from goalgrasp.pipeline import grasp
+    from goalgrasp.pipeline import gnet_solver_options, grasp
 
     dev = resolve_device(args.device)  # no GPU for cuda: one line, nothing written
     if args.samples < 1:
@@ -365,7 +357,8 @@ def _cmd_grasp(args: argparse.Namespace) -> None:
                     samples=args.samples, seed=args.seed, refine=not args.no_refine,
                     gnet=(model := GoalGraspModel.load(args.weights, device=dev)),
                     support=args.support, hand=args.hand, device=dev,
-                    refine_config=_gnet_options(args).get("gnet_refine_config"))
+                    refine_config=gnet_solver_options(args.gnet_solver).get(
+                        "gnet_refine_config"))
     writer = model.body if dev.type == "cpu" else GoalGraspModel.load(args.weights).body
     with _staging(args.out) as stage:
         for i, motion in enumerate(motions):

@@ -96,7 +96,8 @@ def run_generate_smplx(args: argparse.Namespace, formats: list[str]) -> None:
 
     import numpy as np
 
-    from goalgrasp.cli import _default_start, _gnet_options, _load_cli_object
+    from goalgrasp.cli import _default_start, _load_cli_object
+    from goalgrasp.pipeline import gnet_solver_options
     from goalgrasp.retarget.generate import generate_smplx
 
     formats = _formats(",".join(formats))
@@ -109,7 +110,8 @@ def run_generate_smplx(args: argparse.Namespace, formats: list[str]) -> None:
                              gender=gender, start_position=start, start_heading=heading,
                              samples=args.samples, seed=args.seed, progress=not args.quiet,
                              support=args.support, hand=args.hand,
-                             device=getattr(args, "device", None), **_gnet_options(args))
+                             device=getattr(args, "device", None),
+                             **gnet_solver_options(args.gnet_solver))
     with staging(args.out) as stage:
         for i, motion in enumerate(motions):
             stem = "motion" if len(motions) == 1 else f"motion_{i:03d}"

@@ -84,6 +84,12 @@ def check_graspable(obj: ObjectMesh, body: BodyModel, shape: torch.Tensor) -> No
                          f"object with a part at most {span:.3f} m thick")
 
 
+def gnet_solver_options(solver: str | None) -> dict[str, GNetRefineConfig]:
+    """:func:`generate`'s keywords for a GNet refinement solver named on the command line
+    (``--gnet-solver adam|lm``): none for None, so the default settings apply."""
+    return {} if solver is None else {"gnet_refine_config": GNetRefineConfig(solver=solver)}
+
+
 def resolve_start(
     body: BodyModel,
     shape: torch.Tensor,
