@@ -51,6 +51,8 @@ EDGE_INSET_M = 0.15
 MARGIN_M = 0.01
 #: Object bottoms lower than this stand on the ground: the default gives them no table, m.
 MIN_TOP_M = 0.02
+#: How far a support standing on the ground is taken to go on down into it, meters.
+_GROUND_DEPTH_M = 10.0
 #: The accepted ``--support`` forms, for messages.
 SUPPORT_FORMS = "'table' (default), 'none', 'box:W,D,H' (meters) or a mesh file path"
 
@@ -95,14 +97,27 @@ class Support:
 
     def signed_distance(self, points: torch.Tensor) -> torch.Tensor:
         """Signed distance (..., P) of world ``points`` (..., P, 3) to the support, meters,
-        negative inside (+inf everywhere for none); differentiable."""
+        negative inside (+inf everywhere for none); differentiable.
+
+        A support standing on the ground (its bottom within :data:`MIN_TOP_M` of z = 0) is
+        measured as if it went on down into the ground: a point under it below the floor is
+        inside, so the refinements move a foot under a table out sideways, not down through
+        the table's bottom into the floor."""
         if self.empty:
             return torch.full(points.shape[:-1], math.inf, dtype=points.dtype,
                               device=points.device)
+        grounded = float(self.vertices[:, 2].min()) <= MIN_TOP_M
         if self.box_centre is not None:
             axes, centre, size = self._box_tensors(points.device, points.dtype)
+            if grounded:  # its bottom face 10 m down: a side or the top is nearest
+                centre = centre - centre.new_tensor([0.0, 0.0, _GROUND_DEPTH_M / 2])
+                size = size + size.new_tensor([0.0, 0.0, _GROUND_DEPTH_M])
             q = ((points - centre) @ axes.T).abs() - size / 2
             return q.clamp(min=0).norm(dim=-1) + q.max(dim=-1).values.clamp(max=0)
+        if grounded:  # lower points read where the bottom is far: up to 25 cm or mid-height
+            low, high = float(self.vertices[:, 2].min()), self.top
+            floor = low + min(0.25, 0.5 * (high - low))
+            points = torch.cat([points[..., :2], points[..., 2:].clamp(min=floor)], -1)
         if self._surface is None:
             self._surface = ObjectSurface(self.vertices, self.faces)
         surface = self._surface.to(points.device)

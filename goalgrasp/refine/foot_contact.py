@@ -25,7 +25,12 @@ from goalgrasp.body.limits import joint_limits
 from goalgrasp.features import repeat_rest
 from goalgrasp.refine.convergence import Convergence
 from goalgrasp.refine.partial_pose import PartialPose, depends_on
-from goalgrasp.refine.support_term import SupportDistance, support_candidates, support_penalty
+from goalgrasp.refine.support_term import (
+    SUPPORT_MARGIN_M,
+    SupportDistance,
+    support_candidates,
+    support_penalty,
+)
 
 __all__ = ["FootPlantConfig", "foot_contacts_of", "leg_joint_ids", "plant_feet"]
 
@@ -85,8 +90,32 @@ def foot_contacts_of(soles: torch.Tensor, fps: float, config: FootPlantConfig | 
     return out
 
 
-def _pins(soles: torch.Tensor, length: int, fps: float, cfg: FootPlantConfig
-          ) -> tuple[torch.Tensor, torch.Tensor]:
+def _out_of_support(points: torch.Tensor, support: SupportDistance | None,
+                    clearance: float = 0.015, steps: int = 4) -> torch.Tensor:
+    """Points (n, 3) of one pinned foot's sole, moved horizontally, together, ``clearance``
+    (m) past the support's margin where some are inside it (the toes and the instep overhang
+    the sole's outline); as given without a support."""
+    if support is None:
+        return points
+    for _ in range(steps):
+        probe = points.detach().clone().requires_grad_(True)
+        with torch.enable_grad():
+            sd = support(probe[None])[0]
+            deepest = sd.argmin()
+            depth = float(SUPPORT_MARGIN_M - sd[deepest].detach())
+            if depth <= 0:
+                break
+            (normal,) = torch.autograd.grad(sd[deepest], probe)
+        away = normal[deepest].clone()
+        away[2] = 0.0  # the foot stays on the ground
+        if float(away.norm()) < 1e-9:
+            break
+        points = points + (depth + clearance) * away / away.norm()
+    return points
+
+
+def _pins(soles: torch.Tensor, length: int, fps: float, cfg: FootPlantConfig,
+          support: SupportDistance | None = None) -> tuple[torch.Tensor, torch.Tensor]:
     """Sole targets (T, n, 3) and their weights (T,) of one foot's sole vertices (T, n, 3)
     over its first ``length`` frames (the rest, padding, weigh nothing).
 
@@ -97,7 +126,8 @@ def _pins(soles: torch.Tensor, length: int, fps: float, cfg: FootPlantConfig
     last run ended to the one where the next begins, eased out of and into the pins, with the
     weight ``cfg.swing`` (so the foot leaves and lands without a jump), and lifted to
     ``cfg.clearance`` mid-way when it travels more than ``cfg.step_travel`` (a step, not a
-    drag).
+    drag). With a support, a pin inside it is moved out horizontally (the foot stands beside the
+    table, not under it).
     """
     target = soles.clone()
     weight = torch.zeros(soles.shape[0], dtype=soles.dtype, device=soles.device)
@@ -119,6 +149,7 @@ def _pins(soles: torch.Tensor, length: int, fps: float, cfg: FootPlantConfig
         ref = soles[0].clone() if s == 0 else soles[(s + e) // 2].clone()
         if s > 0:
             ref[:, 2] -= ref[:, 2].min()          # its lowest vertex on the ground
+            ref = _out_of_support(ref, support)
         target[s:e] = ref
         weight[s:e] = 1.0
         first, last = ref - soles[s], ref - soles[e - 1]
@@ -189,7 +220,6 @@ def plant_feet(
     soles = [regions.left_sole[::3], regions.right_sole[::3]]
     ids = torch.cat(soles).unique()
     pos = [torch.searchsorted(ids, s.contiguous()) for s in soles]
-    n_sole = len(ids)
     shapes = shape.expand(batch, -1) if shape.shape[0] == 1 else shape
     if support is not None and cfg.support > 0:
         near = support_candidates(body, shapes.to(dtype), rot_in, trans_in, support, cap=400,
@@ -204,8 +234,11 @@ def plant_feet(
         angles0 = leg_limits.angles(rot_in[:, :, legs])
     targets, weights = [], []
     host = v0.cpu()  # the contact runs and pins are host logic (loops over frames): one copy
+    pin_support = None if support is None or cfg.support <= 0 else (
+        lambda p: support(p.to(dev)).cpu())
     for f in (0, 1):
-        tw = [_pins(host[b, :, pos[f]], int(lengths[b]), fps, cfg) for b in range(batch)]
+        tw = [_pins(host[b, :, pos[f]], int(lengths[b]), fps, cfg, pin_support)
+              for b in range(batch)]
         targets.append(torch.stack([t for t, _ in tw]).to(dev))
         weights.append(torch.stack([w for _, w in tw]))
     if not any(bool(w.any()) for w in weights):
@@ -234,8 +267,8 @@ def plant_feet(
             loss = loss + cfg.feet * (weights[f] * err).sum()
             below = v[:, :, pos[f], 2].clamp(max=0).square().sum(-1)
             loss = loss + cfg.ground * (valid * below).sum()
-        if len(ids) > n_sole:
-            inside = support_penalty(support(v[:, :, n_sole:]))              # (B, T)
+        if support is not None and cfg.support > 0:  # the soles and the leg vertices near it
+            inside = support_penalty(support(v))                               # (B, T)
             loss = loss + cfg.support * (inside * free[..., 0, 0]).sum()
         loss = loss + cfg.prior * (delta * free).square().sum()
         acc = angles[:, 2:] - 2 * angles[:, 1:-1] + angles[:, :-2]

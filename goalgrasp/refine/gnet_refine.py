@@ -21,7 +21,9 @@ summed over the batch, so each grasp's optimisation is independent of the batch 
 - **support** (our addition, with a support): the summed depth of the body vertices near the
   support past a 3 mm margin (:mod:`goalgrasp.refine.support_term`): the vertices near it in
   the network's pose, and always the right-hand sample (the offsets term may pull the hand
-  there from farther away: the README's mug grasp came down 11 cm into the table).
+  there from farther away: the README's mug grasp came down 11 cm into the table); never the
+  feet, which foot planting moves out from under a table (here, the ground term and the support
+  term together sank a body 10 cm into the floor to get a foot out through the table's bottom).
 
 Adam, lr 5e-3, 200 iterations by default (fewer with ``tolerance``: it stops once the loss
 stops falling, :mod:`goalgrasp.refine.convergence`; every weight in :class:`GNetRefineConfig`).
@@ -183,7 +185,8 @@ def refine_grasps(
     if support is not None and cfg.support > 0:
         near = support_candidates(body, shape.to(dtype), rotations[:, None].detach(),
                                   translation[:, None].detach(), support).to(device)
-        near = near[~torch.isin(near, ids[:n_hand])]  # the hand sample is always in the term
+        feet = torch.cat([regions.left_foot, regions.right_foot]).to(device)
+        near = near[~torch.isin(near, torch.cat([ids[:n_hand], feet]))]  # the hand always is
         ids = torch.cat([ids, near])
     with torch.no_grad():
         rest = body.rest(shape.to(dtype), ids)

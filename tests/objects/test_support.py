@@ -42,10 +42,30 @@ def test_the_default_table_stands_under_the_object_away_from_the_start():
     edge = torch.tensor([[0.6 - EDGE_INSET_M - 0.01, 0.2, 0.4],
                          [0.6 - EDGE_INSET_M + 0.01, 0.2, 0.4]], dtype=torch.float32)
     assert (table.signed_distance(edge).sign() == torch.tensor([1.0, -1.0])).all()
-    # Boxes: outward faces, so the mesh's exact distance agrees with the analytic one.
+    # Boxes: outward faces, so the mesh's exact distance agrees with the analytic one, for the
+    # table going on down into the ground (below).
     pts = torch.rand(200, 3) * torch.tensor([2.0, 2.0, 1.2]) + torch.tensor([-0.4, -0.8, 0.0])
-    exact = ObjectSurface(table.vertices, table.faces).signed_distance(pts)
+    deep = box_support(table.box_centre - np.array([0.0, 0.0, 5.0]),
+                       table.box_size + np.array([0.0, 0.0, 10.0]), table.box_yaw)
+    exact = ObjectSurface(deep.vertices, deep.faces).signed_distance(pts)
     assert torch.allclose(table.signed_distance(pts), exact, atol=1e-5)
+
+
+@pytest.mark.parametrize("kind", ["box", "mesh"])
+def test_a_support_on_the_ground_goes_on_down_into_it(kind):
+    box = box_support((0.0, 0.0, 0.4), (0.8, 1.2, 0.8))
+    support = box if kind == "box" else mesh_support(box.vertices, box.faces)
+    # Under the table: inside at the floor and below it, 5 cm from the nearest side ...
+    under = torch.tensor([[0.35, 0.0, 0.0], [0.35, 0.0, -0.05]], requires_grad=True)
+    sd = support.signed_distance(under)
+    assert sd.detach().numpy() == pytest.approx([-0.05, -0.05], abs=1e-5)
+    # ... and the way out is sideways, never down through the bottom into the floor.
+    (grad,) = torch.autograd.grad(sd.sum(), under)
+    assert grad[:, 2].abs().max() < 1e-6 and (grad[:, 0] > 0.99).all()
+    # A floating box keeps its bottom face.
+    floating = box_support((0.0, 0.0, 1.0), (0.8, 1.2, 0.8))
+    assert float(floating.signed_distance(torch.tensor([0.0, 0.0, 0.55]))) == pytest.approx(
+        0.05, abs=1e-5)
 
 
 def test_on_the_ground_no_table_and_none_is_empty():

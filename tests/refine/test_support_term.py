@@ -72,6 +72,28 @@ def test_foot_planting_keeps_a_leg_out_of_the_support(anny_body):
     assert depths[20.0] < depths[0.0]
 
 
+def test_foot_planting_stands_a_foot_beside_the_table_not_under_it(anny_body):
+    body = anny_body
+    shape = body.default_shape()
+    frames = 16
+    rot, trans = standing_pose(body, shape, torch.zeros(1, 2), torch.zeros(1))
+    rot = rot.expand(frames, -1, -1, -1).clone()
+    trans = trans.expand(frames, -1).clone()
+    # The body glides up (1.25 m/s, too fast for a contact), then stands for 10 frames.
+    trans[:, 0] += torch.tensor(torch.linspace(-0.25, 0.0, 6).tolist() + [0.0] * (frames - 6))
+    with torch.no_grad():
+        v = body(rot[-1:], trans[-1:], shape).vertices[0]
+    toes = float(v[body.regions.right_foot, 0].max())
+    # A table whose front is 3 cm behind the right foot's toes: the foot ends under it.
+    table = box_support((toes - 0.03 + 0.4, 0.0, 0.25), (0.8, 1.2, 0.5))  # under the hands
+    assert float(support_depth(table, v[None])[0]) > 0.02
+    planted, _ = plant_feet(body, rot, trans, shape, config=FootPlantConfig(iterations=60),
+                            support=table.signed_distance)
+    with torch.no_grad():
+        verts = body(planted, trans, shape).vertices
+    assert float(support_depth(table, verts)[6:].max()) < 0.01  # it stands beside the table
+
+
 def test_first_entry_finds_the_frame_a_body_enters_the_support(anny_body):
     from goalgrasp.refine.support_term import first_entry
 
