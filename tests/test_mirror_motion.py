@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+import trimesh
 
 from goalgrasp.body.mirror import Reflection, vertex_mirror_map
 from goalgrasp.evaluate.motion_eval import motion_metrics
@@ -93,3 +94,20 @@ def test_left_hand_files_round_trip_and_old_files_read_as_right_hand(anny_body, 
     np.savez(tmp_path / "bad.npz", **bad)
     with pytest.raises(ValueError, match="hand must be 'right' or 'left', got 'both'"):
         load_motion(tmp_path / "bad.npz")
+
+
+def test_the_hand_gap_says_how_far_the_hand_stops_short(anny_body, motion):
+    from dataclasses import replace
+
+    hand = motion.vertices[motion.grasp_frame, motion.hand_vertex_ids]
+    centre = hand.mean(0)
+    gaps = {}
+    for lift in (0.0, 1.0):  # a 40 cm box around the hand, then the same box 1 m above it
+        box = trimesh.creation.box((0.4, 0.4, 0.4))
+        verts = np.asarray(box.vertices, np.float32) + centre + np.array([0.0, 0.0, lift])
+        moved = replace(motion, object_vertices=verts.astype(np.float32),
+                        object_faces=np.asarray(box.faces, np.int32))
+        gaps[lift] = motion_metrics(moved, anny_body)["hand_gap_mm"]
+    top = float(hand[:, 2].max())
+    assert gaps[0.0] == 0.0
+    assert gaps[1.0] == pytest.approx(1000 * (centre[2] + 0.8 - top), abs=1.0)

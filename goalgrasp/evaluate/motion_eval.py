@@ -8,7 +8,9 @@ Per motion (:func:`motion_metrics`; units in the names):
   none deeper than 10 mm; ``contact_vertices`` and ``contact_spread_deg`` are its figures;
   ``fingers_touch``: the thumb and two other fingers within 5 mm (the earlier test, which a hand
   resting on an edge passes); ``penetration_mm``: the deepest vertex of that hand inside it,
-  and ``inside_pct``: the share of that hand's vertices inside; ``hand_side_cm``: how far the
+  and ``inside_pct``: the share of that hand's vertices inside; ``hand_gap_mm``: how far the
+  nearest of them is from the object (0 when one touches: a hand that stops short of the
+  object, which no hold test tells from one that grips badly); ``hand_side_cm``: how far the
   grasping hand's centre is on its own side of the pelvis at the grasp (negative: across the
   body's midline);
 - ``foot_sliding_pct``: the paper's foot sliding on the whole mesh;
@@ -118,6 +120,8 @@ def motion_metrics(motion: Motion, body: BodyModel | None = None,
         "contact_spread_deg": firm.spread_deg,
         "fingers_touch": bool(grasp_holds(finger_contacts(mask, fingers, hand_ids))),
         "penetration_mm": pen.depth_mm,
+        "hand_gap_mm": 1000.0 * max(0.0, float(surface.signed_distance(hand.to(
+            surface.dtype)).min())),
         "hand_side_cm": 100.0 * (lateral if motion.hand == "left" else -lateral),
         "inside_pct": pen.inside_share * 100.0,
         "foot_sliding_pct": foot_sliding(v, motion.fps),
