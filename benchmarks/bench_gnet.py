@@ -1,6 +1,7 @@
 """GNet timings on the CPU: time per refined grasp at batch 1 and 32, per stage.
 
-    python benchmarks/bench_gnet.py [--weights PATH] [--threads 1] [--iterations 200]
+    python benchmarks/bench_gnet.py [--weights PATH] [--threads 1] [--solver lm|adam]
+        [--iterations 200]
 
 Stages: ``decode`` (BPS of the placed object + GNet's decoder), ``refine`` (the GNet
 refinement, its default 200 Adam steps) and their sum, per call and per grasp. Batch 32 is one
@@ -48,7 +49,8 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--weights", type=Path, default=None)
     p.add_argument("--threads", type=int, default=1)
-    p.add_argument("--iterations", type=int, default=200)
+    p.add_argument("--iterations", type=int, default=200, help="Adam steps (--solver adam)")
+    p.add_argument("--solver", choices=["lm", "adam"], default="lm")
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--nearest", choices=["exact", "grid"], default="exact",
                    help="refinement's nearest points: exact surface or SDF grid")
@@ -58,14 +60,15 @@ def main() -> None:
     model = (GoalGraspModel.load(args.weights, body=body) if args.weights
              else _random_model(body))
     model.nearest = args.nearest
-    cfg = GNetRefineConfig(iterations=args.iterations)
+    cfg = GNetRefineConfig(solver=args.solver, iterations=args.iterations)
     names = ["mug", "bottle", "bowl", "box", "sphere", "cylinder", "wineglass", "banana"]
     objects = [builtin_object(n) for n in names]
     for obj in objects:
         model.refine_surface(obj)  # build the surfaces once, as a long-lived model does
     pose = torch.as_tensor(place_object(objects[0], (0.6, 0.0, 0.8), 0.3).pose)
     print(f"GNet {sum(q.numel() for q in model.net.parameters()) / 1e6:.2f} M parameters, "
-          f"{args.threads} thread(s), {args.iterations} refinement iterations, "
+          f"{args.threads} thread(s), {args.solver} refinement"
+          f"{f' ({args.iterations} iterations)' if args.solver == 'adam' else ''}, "
           f"{args.nearest} nearest points")
     print(f"{'batch':>9s} {'decode ms':>10s} {'refine ms':>10s} {'total ms':>10s} "
           f"{'per grasp ms':>13s}")

@@ -69,8 +69,8 @@ def _add_hand(parser: argparse.ArgumentParser) -> None:
 
 def _add_gnet_solver(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gnet-solver", default=None, choices=["adam", "lm"],
-                        help="the GNet refinement's solver (default: GNetRefineConfig's; lm: "
-                        "Levenberg-Marquardt, docs/gnet.md)")
+                        help="the GNet refinement's solver (default: lm, Levenberg-Marquardt; "
+                        "adam: the paper's; docs/gnet.md)")
 
 
 def _add_support(parser: argparse.ArgumentParser) -> None:

@@ -139,9 +139,9 @@ def test_generate_batch_command_passes_the_gnet_solver(monkeypatch, tmp_path):
 
     monkeypatch.setattr(goalgrasp.batch, "generate_batch", stand_in)
     scenes = write_scenes(tmp_path / "s.jsonl", ['{"object": "mug"}'])
-    assert main(["generate", "--batch", str(scenes), "--gnet-solver", "lm", "--out",
+    assert main(["generate", "--batch", str(scenes), "--gnet-solver", "adam", "--out",
                  str(tmp_path / "o"), "--quiet"]) == 0
-    assert seen["options"]["gnet_refine_config"].solver == "lm"
+    assert seen["options"]["gnet_refine_config"].solver == "adam"
 
 
 def test_the_models_are_loaded_once_per_process(anny_body):

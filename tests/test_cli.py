@@ -199,8 +199,8 @@ def test_generate_gnet_solver_reaches_the_pipeline(monkeypatch, tmp_path, flags)
     monkeypatch.setattr(goalgrasp.retarget.generate, "generate_smplx", stand_in)
     monkeypatch.setattr(goalgrasp.cli_retarget, "_smplx_body", lambda args: (None, None, "male"))
     with pytest.raises(_Stop):
-        main(["generate", "--gnet-solver", "lm", "--out", str(tmp_path / "o"), *flags])
-    assert seen["gnet_refine_config"].solver == "lm"
+        main(["generate", "--gnet-solver", "adam", "--out", str(tmp_path / "o"), *flags])
+    assert seen["gnet_refine_config"].solver == "adam"
     seen.clear()
     with pytest.raises(_Stop):  # without the flag the pipeline keeps the model's own settings
         main(["generate", "--out", str(tmp_path / "o"), *flags])
@@ -218,9 +218,10 @@ def test_grasp_gnet_solver_reaches_the_refinement(anny_body, monkeypatch, tmp_pa
         return real(*args, **kwargs)
 
     monkeypatch.setattr(goalgrasp.goal_grasp, "refine_grasps", recording)
-    assert main(["grasp", "--object", "mug", "--gnet-solver", "lm", "--out",
+    assert main(["grasp", "--object", "mug", "--gnet-solver", "adam", "--out",
                  str(tmp_path / "g"), "--quiet"]) == 0
-    assert solvers == ["lm"]
+    assert main(["grasp", "--object", "mug", "--out", str(tmp_path / "h"), "--quiet"]) == 0
+    assert solvers == ["adam", "lm"]  # the flag, then the default
     with pytest.raises(SystemExit) as exit_:  # argparse names the choices
         main(["generate", "--object", "mug", "--gnet-solver", "sgd", "--out", str(tmp_path)])
     assert exit_.value.code == 2

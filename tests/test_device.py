@@ -273,7 +273,7 @@ def test_generate_end_to_end_on_cuda(anny_body):
     from goalgrasp.pipeline import generate
 
     small = dict(progress=False, start_position=(0.0, 0.0), samples=2,
-                 gnet_refine_config=GNetRefineConfig(iterations=20),
+                 gnet_refine_config=GNetRefineConfig(solver="adam", iterations=20),
                  refine_config=MNetRefineConfig(iterations=20),
                  plant_config=FootPlantConfig(iterations=20))
     motions = generate("mug", (0.6, 0.0, 0.8), device="cuda", **small)

@@ -101,7 +101,7 @@ class EvaluateConfig:
     """MNet checkpoint (None: the shipped weights)."""
     refine: bool = True
     """Run the GNet and MNet refinements."""
-    gnet_solver: str = "adam"
+    gnet_solver: str = "lm"
     """The GNet refinement's solver, ``GNetRefineConfig.solver``: adam or lm."""
     support: str = "table"
     """What the objects rest on, as ``generate --support`` takes it (default: a corpus-sized
@@ -170,7 +170,7 @@ def _fingerprint(cfg: EvaluateConfig) -> str:
            "support": cfg.support}
     if cfg.hand != "right":  # right-hand runs keep the fingerprints they had
         key["hand"] = cfg.hand
-    if cfg.gnet_solver != "adam":  # likewise Adam runs
+    if cfg.gnet_solver != "adam":  # likewise Adam runs (the default before LM)
         key["gnet_solver"] = cfg.gnet_solver
     if resolve_device(cfg.device).type != "cpu":  # GPU arithmetic: other rows; CPU runs as before
         key["device"] = resolve_device(cfg.device).type
@@ -429,8 +429,9 @@ def add_evaluate_parser(subparsers: Any, help: str | None = None) -> argparse.Ar
     p.add_argument("--gnet", default=None, help="a GNet checkpoint (default: shipped)")
     p.add_argument("--mnet", default=None, help="an MNet checkpoint (default: shipped)")
     p.add_argument("--no-refine", action="store_true", help="skip the GNet/MNet refinements")
-    p.add_argument("--gnet-solver", default="adam", choices=["adam", "lm"],
-                   help="the GNet refinement's solver (lm: Levenberg-Marquardt, docs/gnet.md)")
+    p.add_argument("--gnet-solver", default="lm", choices=["adam", "lm"],
+                   help="the GNet refinement's solver (default lm: Levenberg-Marquardt; adam: "
+                   "the paper's; docs/gnet.md)")
     p.add_argument("--support", default="table", metavar="SUPPORT",
                    help="what the objects rest on: table (default), none, box:W,D,H or a mesh "
                    "file, as in generate")

@@ -58,11 +58,11 @@ __all__ = ["GNetRefineConfig", "GNetRefineResult", "refine_grasps"]
 class GNetRefineConfig:
     """Weights and schedule of the GNet refinement."""
 
-    solver: str = "adam"
-    """``"adam"`` (the paper's: ``iterations`` steps of Adam at ``lr``) or ``"lm"``
-    (Levenberg-Marquardt, :mod:`goalgrasp.refine.gnet_lm`: ``lm_iterations`` damped
-    Gauss-Newton steps on the same loss: 5-6x less CPU and a lower loss, but the motions to
-    its goals slid more on ``benchmarks/refine_quality.py``, docs/gnet.md; not the default)."""
+    solver: str = "lm"
+    """``"lm"`` (Levenberg-Marquardt, :mod:`goalgrasp.refine.gnet_lm`: ``lm_iterations``
+    damped Gauss-Newton steps; the default: with the shipped GNet its goals hold far more often
+    than Adam's, for 5-6x less CPU, docs/gnet.md) or ``"adam"`` (the paper's: ``iterations``
+    steps of Adam at ``lr`` on the same loss)."""
     iterations: int = 200
     """Adam steps (at most)."""
     lm_iterations: int = 20

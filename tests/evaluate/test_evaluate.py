@@ -285,16 +285,16 @@ def test_evaluate_end_to_end_resumes_and_refuses_another_config(tmp_path, capsys
         run_evaluation(EvaluateConfig(out=out, objects="mug", heights=(0.8,), seed=1,
                                       progress=False))
     with pytest.raises(ValueError, match="another configuration"):  # the solver is part of it
-        run_evaluation(EvaluateConfig(out=out, objects="mug", heights=(0.8,), gnet_solver="lm",
+        run_evaluation(EvaluateConfig(out=out, objects="mug", heights=(0.8,), gnet_solver="adam",
                                       progress=False))
 
 
 def test_the_gnet_solver_reaches_the_refinement(tmp_path):
     from goalgrasp.evaluate.run import _Generator
 
-    gen = _Generator(EvaluateConfig(out=tmp_path / "o", objects="mug", gnet_solver="lm"), {})
-    assert gen.gnet.refine_config.solver == "lm"
-    assert _Generator(EvaluateConfig(out=tmp_path / "o"), {}).gnet.refine_config.solver == "adam"
+    gen = _Generator(EvaluateConfig(out=tmp_path / "o", objects="mug", gnet_solver="adam"), {})
+    assert gen.gnet.refine_config.solver == "adam"
+    assert _Generator(EvaluateConfig(out=tmp_path / "o"), {}).gnet.refine_config.solver == "lm"
 
 
 def _walking_sequence(body, frames: int = 24):

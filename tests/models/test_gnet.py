@@ -311,7 +311,7 @@ def test_refinement_improves_the_offsets_term(anny_body):
     body, r = anny_body, anny_body.regions
     args, hand = tiny_refine_scene(body)
     bad, trans, shape, target, head, surface, pose = args
-    res = refine_grasps(body, *args, GNetRefineConfig(iterations=60))
+    res = refine_grasps(body, *args, GNetRefineConfig(solver="adam", iterations=60))
     assert float(res.after["offsets"]) < 0.5 * float(res.before["offsets"])
     v_bad = body(bad, trans, shape, r.right_hand_sample).vertices[0]
     v_ref = body(res.rotations, res.translation, shape, r.right_hand_sample).vertices[0]
@@ -351,7 +351,7 @@ def test_goal_grasp_model_load_and_sample(tmp_path, run, anny_body):
     assert_close(d.rotations[:, 0], turn @ a.rotations[:, 0], 1e-4, "root rotation")
     assert_close(d.rotations[:, 1:], a.rotations[:, 1:], 1e-4, "joint rotations")
     refined = model.sample(mug, (0.6, 0.1, 0.8), start_position=(-0.4, 0.2), n=2, seed=3,
-                           refine_config=GNetRefineConfig(iterations=5))
+                           refine_config=GNetRefineConfig(solver="adam", iterations=5))
     assert refined.refined and set(refined.refine_terms) >= {"offsets", "ground"}
     assert not torch.equal(refined.rotations, refined.network_rotations)
 
@@ -361,7 +361,7 @@ def test_evaluate_gnet_reports_a_table(data, run, anny_body):
 
     model = GoalGraspModel.load(run[0] / "checkpoints" / "best.pt", body=anny_body)
     result = evaluate_gnet(model, data / "grasps", n_samples=2, max_grasps=2,
-                           refine_config=GNetRefineConfig(iterations=3))
+                           refine_config=GNetRefineConfig(solver="adam", iterations=3))
     assert result["grasps"] == 2 and result["samples"] == 2
     for key in ("holds", "penetration_mm", "head_error_deg", "sole_height_cm"):
         assert key in result["corpus"] and key in result["refined"]

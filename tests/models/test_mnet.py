@@ -307,7 +307,7 @@ def generated(anny_body):
     kwargs = dict(samples=2, seed=3, gnet=gnet, mnet=mnet, progress=False,
                   rollout_config=RolloutConfig(max_seconds=1.0),
                   refine_config=MNetRefineConfig(iterations=10),
-                  gnet_refine_config=GNetRefineConfig(iterations=5))
+                  gnet_refine_config=GNetRefineConfig(solver="adam", iterations=5))
     motions = generate("mug", (1.0, 0.5, 0.75), 0.4, **kwargs)
     return motions, gnet, kwargs
 

@@ -37,7 +37,7 @@ def test_the_gnet_refinement_lifts_a_hand_out_of_the_support(anny_body):
         head = head_direction(out.vertices[:, n_hand:], torch.tensor([0, 1]))
     depths = {}
     for weight in (0.0, 20.0):
-        cfg = GNetRefineConfig(iterations=60, support=weight)
+        cfg = GNetRefineConfig(solver="adam", iterations=60, support=weight)
         res = refine_grasps(body, rot, trans, shape, offsets, head, surface, config=cfg,
                             support=box.signed_distance)
         with torch.no_grad():
