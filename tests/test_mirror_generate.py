@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from goalgrasp.body.mirror import Reflection, mirror_pose, vertex_mirror_map
+from goalgrasp.evaluate.motion_eval import motion_metrics
 from goalgrasp.hands import choose_hand, handle_direction
 from goalgrasp.motion_mirror import mirror_motion
 from goalgrasp.objects import builtin_object, place_object
@@ -50,7 +51,8 @@ def test_left_hand_of_the_mirrored_scene_is_the_mirror_of_the_right_hand(anny_bo
     hand = left.vertices[-1, left.hand_vertex_ids]
     gaps = np.linalg.norm(hand[:, None] - left.object_vertices[None], axis=-1).min(axis=1)
     assert gaps.min() < 0.01
-    assert hand[:, 1].mean() > left.joints[-1, 0, 1]  # +y is the left of a body facing +x
+    # On the body's own left, measured across its heading at the grasp (it may have turned).
+    assert motion_metrics(left, anny_body)["hand_side_cm"] > 0
 
 
 def test_auto_picks_the_side_the_object_is_on_then_the_handle():

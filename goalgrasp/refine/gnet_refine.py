@@ -28,7 +28,7 @@ summed over the batch, so each grasp's optimisation is independent of the batch 
 Adam, lr 5e-3, 200 iterations by default (fewer with ``tolerance``: it stops once the loss
 stops falling, :mod:`goalgrasp.refine.convergence`; every weight in :class:`GNetRefineConfig`).
 ``solver="lm"``: Levenberg-Marquardt on the same loss (:mod:`goalgrasp.refine.gnet_lm`,
-20 steps by default, about 5x less CPU time than Adam's 200).
+40 steps by default, about 3x less CPU time than Adam's 200).
 Only the needed vertices are skinned (right-hand sample, head pair, soles). Objects may differ per
 grasp: pass one surface per grasp (each in its canonical frame) and the object poses.
 Conventions: world frame (or any frame shared by the poses and objects), meters, +z up.
@@ -61,12 +61,13 @@ class GNetRefineConfig:
     solver: str = "lm"
     """``"lm"`` (Levenberg-Marquardt, :mod:`goalgrasp.refine.gnet_lm`: ``lm_iterations``
     damped Gauss-Newton steps; the default: with the shipped GNet its goals hold far more often
-    than Adam's, for 5-6x less CPU, docs/gnet.md) or ``"adam"`` (the paper's: ``iterations``
+    than Adam's, for about 3x less CPU, docs/gnet.md) or ``"adam"`` (the paper's: ``iterations``
     steps of Adam at ``lr`` on the same loss)."""
     iterations: int = 200
     """Adam steps (at most)."""
-    lm_iterations: int = 20
-    """Levenberg-Marquardt steps (``solver="lm"``)."""
+    lm_iterations: int = 40
+    """Levenberg-Marquardt steps (``solver="lm"``; 20 left the README's mug grasp, from 2 m,
+    17 mm inside the table: the support term converges last)."""
     lm_damping: float = 1e-2
     """First Levenberg-Marquardt lambda (relative to the diagonal of J^T J)."""
     tolerance: float = 0.0
