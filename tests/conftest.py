@@ -119,6 +119,14 @@ def scripted_motion(body, frames: int = 60, object_name: str = "mug") -> Motion:
                                   meta={"seed": 0, "test": True})
 
 
+def standing_frames(body, frames: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The default body standing at the origin facing +x, held for ``frames`` frames:
+    ``(shape (1, S), rotations (T, J, 3, 3), translation (T, 3))``, writable copies."""
+    shape = body.default_shape()
+    rot, trans = standing_pose(body, shape, torch.zeros(1, 2), torch.zeros(1))
+    return shape, rot.expand(frames, -1, -1, -1).clone(), trans.expand(frames, -1).clone()
+
+
 def tiny_refine_scene(body) -> tuple[tuple, torch.Tensor]:
     """A GNet refinement input: the standing body with its right arm pushed away from a
     sphere beside its palm. Returns ``(args, hand)``: ``refine_grasps``' arguments before

@@ -4,16 +4,14 @@ import torch
 
 from goalgrasp.body import standing_pose
 from goalgrasp.refine.foot_contact import plant_feet
+from tests.conftest import standing_frames
 
 
 def test_drifting_feet_are_pinned_and_the_upper_body_kept(anny_body):
     body = anny_body
-    shape = body.default_shape()
     frames = 24
-    rot, trans = standing_pose(body, shape, torch.zeros(1, 2), torch.zeros(1))
-    rot = rot.expand(frames, -1, -1, -1).clone()
+    shape, rot, trans = standing_frames(body, frames)
     # The whole body glides 6 cm forwards (+x) with rigid legs: both feet slide.
-    trans = trans.expand(frames, -1).clone()
     trans[:, 0] += torch.linspace(0.0, 0.06, frames)
     soles = torch.cat([body.regions.left_sole, body.regions.right_sole])
     with torch.no_grad():

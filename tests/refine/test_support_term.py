@@ -8,6 +8,7 @@ from goalgrasp.objects import ObjectSurface, builtin_object, place_object
 from goalgrasp.objects.support import box_support, support_depth
 from goalgrasp.refine.foot_contact import FootPlantConfig, plant_feet
 from goalgrasp.refine.gnet_refine import GNetRefineConfig, refine_grasps
+from tests.conftest import standing_frames
 
 
 def _hand_in_a_box(body):
@@ -49,11 +50,8 @@ def test_the_gnet_refinement_lifts_a_hand_out_of_the_support(anny_body):
 
 def test_foot_planting_keeps_a_leg_out_of_the_support(anny_body):
     body = anny_body
-    shape = body.default_shape()
     frames = 16
-    rot, trans = standing_pose(body, shape, torch.zeros(1, 2), torch.zeros(1))
-    rot = rot.expand(frames, -1, -1, -1).clone()
-    trans = trans.expand(frames, -1).clone()
+    shape, rot, trans = standing_frames(body, frames)
     trans[:, 0] += torch.linspace(0.0, 0.04, frames)  # gliding feet: planting runs
     with torch.no_grad():
         v = body(rot[:1], trans[:1], shape).vertices[0]
@@ -74,11 +72,8 @@ def test_foot_planting_keeps_a_leg_out_of_the_support(anny_body):
 
 def test_foot_planting_stands_a_foot_beside_the_table_not_under_it(anny_body):
     body = anny_body
-    shape = body.default_shape()
     frames = 16
-    rot, trans = standing_pose(body, shape, torch.zeros(1, 2), torch.zeros(1))
-    rot = rot.expand(frames, -1, -1, -1).clone()
-    trans = trans.expand(frames, -1).clone()
+    shape, rot, trans = standing_frames(body, frames)
     # The body glides up (1.25 m/s, too fast for a contact), then stands for 10 frames.
     trans[:, 0] += torch.tensor(torch.linspace(-0.25, 0.0, 6).tolist() + [0.0] * (frames - 6))
     with torch.no_grad():
