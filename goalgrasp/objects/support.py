@@ -83,6 +83,7 @@ class Support:
     box_yaw: float = 0.0
     source: str = ""
     _surface: ObjectSurface | None = field(default=None, repr=False)
+    _floor: float | None = field(default=None, repr=False)  # a grounded mesh's reading floor
     _box: dict = field(default_factory=dict, repr=False)  # (device, dtype) -> box tensors
 
     @property
@@ -106,35 +107,38 @@ class Support:
         if self.empty:
             return torch.full(points.shape[:-1], math.inf, dtype=points.dtype,
                               device=points.device)
-        grounded = float(self.vertices[:, 2].min()) <= MIN_TOP_M
         if self.box_centre is not None:
             axes, centre, size = self._box_tensors(points.device, points.dtype)
-            if grounded:  # its bottom face 10 m down: a side or the top is nearest
-                centre = centre - centre.new_tensor([0.0, 0.0, _GROUND_DEPTH_M / 2])
-                size = size + size.new_tensor([0.0, 0.0, _GROUND_DEPTH_M])
             q = ((points - centre) @ axes.T).abs() - size / 2
             return q.clamp(min=0).norm(dim=-1) + q.max(dim=-1).values.clamp(max=0)
-        if grounded:  # lower points read where the bottom is far: up to 25 cm or mid-height
-            low, high = float(self.vertices[:, 2].min()), self.top
-            floor = low + min(0.25, 0.5 * (high - low))
-            points = torch.cat([points[..., :2], points[..., 2:].clamp(min=floor)], -1)
         if self._surface is None:
             self._surface = ObjectSurface(self.vertices, self.faces)
+            low = float(self.vertices[:, 2].min())
+            if low <= MIN_TOP_M:  # lower points read where the bottom is far: 25 cm up at most
+                self._floor = low + min(0.25, 0.5 * (self.top - low))
+        if self._floor is not None:
+            points = torch.cat([points[..., :2], points[..., 2:].clamp(min=self._floor)], -1)
         surface = self._surface.to(points.device)
         return surface.signed_distance(points.to(surface.dtype)).to(points.dtype)
 
     def _box_tensors(self, device: torch.device, dtype: torch.dtype
                      ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """The box's axes (3, 3), centre (3,) and size (3,) on ``device``, made once per
-        device and dtype (the refinements read the distance in every iteration)."""
+        device and dtype (the refinements read the distance in every iteration); a box on the
+        ground with its bottom face taken 10 m down, so a side or the top is nearest."""
         key = (torch.device(device), dtype)
         if key not in self._box:
             c, s = math.cos(self.box_yaw), math.sin(self.box_yaw)
+            centre = np.asarray(self.box_centre, np.float64).copy()
+            size = np.asarray(self.box_size, np.float64).copy()
+            if float(self.vertices[:, 2].min()) <= MIN_TOP_M:
+                centre[2] -= _GROUND_DEPTH_M / 2
+                size[2] += _GROUND_DEPTH_M
             self._box[key] = (
                 torch.tensor([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]], dtype=dtype,
                              device=device),
-                torch.as_tensor(self.box_centre, dtype=dtype, device=device),
-                torch.as_tensor(self.box_size, dtype=dtype, device=device))
+                torch.as_tensor(centre, dtype=dtype, device=device),
+                torch.as_tensor(size, dtype=dtype, device=device))
         return self._box[key]
 
 
