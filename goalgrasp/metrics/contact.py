@@ -52,10 +52,13 @@ class HandPenetration:
     Attributes:
         depth_mm: deepest hand vertex inside the object, millimeters (0.0 when none is inside).
         inside_share: fraction of hand vertices inside (signed distance < 0).
+        gap_mm: how far the nearest hand vertex is from the surface outside it, millimeters
+            (0.0 when one touches or is inside: a hand that stops short has a gap).
     """
 
     depth_mm: float
     inside_share: float
+    gap_mm: float
 
 
 def _signed_distance(surface: SurfaceLike, vertices: ArrayLike) -> torch.Tensor:
@@ -81,7 +84,8 @@ def _signed_distance(surface: SurfaceLike, vertices: ArrayLike) -> torch.Tensor:
 
 
 def hand_penetration(hand_vertices: ArrayLike, surface: SurfaceLike) -> HandPenetration:
-    """Deepest hand vertex inside the object and the share inside (DESIGN §9).
+    """Deepest hand vertex inside the object, the share inside (DESIGN §9), and the gap when
+    none touches.
 
     Args:
         hand_vertices: (..., K, 3) hand vertices, meters (all leading dims are pooled).
@@ -95,6 +99,7 @@ def hand_penetration(hand_vertices: ArrayLike, surface: SurfaceLike) -> HandPene
     return HandPenetration(
         depth_mm=float((-sd.min()).clamp_min(0.0) * 1000.0),
         inside_share=float((sd < 0).double().mean()),
+        gap_mm=float(sd.min().clamp_min(0.0) * 1000.0),
     )
 
 

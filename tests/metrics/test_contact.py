@@ -15,8 +15,9 @@ def test_hand_penetration_sphere_and_box() -> None:
     hand = torch.tensor([[0.0, 0.0, 1.047], [0.0, 0.0, 1.06], [0.0, 0.0, 1.2], [0.1, 0.0, 1.0]])
     out = hand_penetration(hand, sphere)
     assert out.depth_mm == pytest.approx(3.0, abs=1e-4)
-    assert out.inside_share == pytest.approx(0.25)
-    assert hand_penetration(hand[1:], sphere).depth_mm == 0.0
+    assert out.inside_share == pytest.approx(0.25) and out.gap_mm == 0.0
+    short = hand_penetration(hand[1:], sphere)  # the nearest vertex 1 cm off the sphere
+    assert short.depth_mm == 0.0 and short.gap_mm == pytest.approx(10.0, abs=1e-4)
     box = Box(0.1)
     pts = np.array([[[0.0, 0.0, 0.09], [0.0, 0.0, 0.5]], [[0.2, 0.0, 0.0], [0.0, 0.08, 0.0]]])
     out = hand_penetration(pts, box)
