@@ -10,7 +10,8 @@ Per motion (all motions of a batch are optimised together, each independently):
 2. **Speed.** ``s``: MNet's mean hand speed (mean vertex displacement per frame) over the
    frames around ``t0`` (``speed_frames`` before and after, within the motion), clamped to
    [``min_speed``, ``max_speed``].
-3. **Path.** ``n = ceil(d(t0) / s)`` frames (at most ``max_path_frames``; the speed then
+3. **Path.** ``n = ceil(d(t0) / s)`` frames, and at least as many as the root needs to reach
+   the goal's root at ``max_root_speed`` (at most ``max_path_frames``; the speed then
    becomes ``d(t0) / n``); hand vertex ``i`` at refined frame ``k`` (1..n)
    targets ``p_i(k) = h_i(t0) + (k / n) (g_i - h_i(t0))``: each vertex on the straight line to
    its goal position, together at the mean speed ``s`` (the paper's
@@ -26,7 +27,8 @@ Per motion (all motions of a batch are optimised together, each independently):
    **translation** coupling, **ground** (the lowest sole vertex at the target's height) and
    **smooth** (squared second differences of the 6D pose and translation over
    ``t0, 1..n-1, goal``), and with a support **support** (the summed depth of the body
-   vertices near the support past a 3 mm margin, :mod:`goalgrasp.refine.support_term`).
+   vertices near the support past a 3 mm margin, :mod:`goalgrasp.refine.support_term`; the
+   vertices that move with the legs are left to foot planting).
 
 Output: frames ``0..t0`` of MNet's motion, the refined frames, and the goal grasp as the last
 frame (``grasp_frame = length - 1``). Conventions: world frame, meters, +z up, 30 fps.
@@ -44,6 +46,8 @@ from goalgrasp._checks import check_shape
 from goalgrasp.body import BodyModel
 from goalgrasp.features import repeat_rest
 from goalgrasp.refine.convergence import Convergence
+from goalgrasp.refine.foot_contact import leg_joint_ids
+from goalgrasp.refine.partial_pose import depends_on
 from goalgrasp.refine.support_term import (
     SupportDistance,
     first_entry,
@@ -68,6 +72,10 @@ class MNetRefineConfig:
     """Cap of the hand speed along the path, m/s."""
     speed_frames: int = 10
     """MNet frames before and after ``t0`` whose hand speed is averaged."""
+    max_root_speed: float = 1.0
+    """Cap of the root's mean speed from ``t0`` to the goal root, m/s: a body still far from
+    its goal pose gets more frames (with a short hand path alone it jumped into the goal in
+    the last frame, 9-13 cm)."""
     max_path_frames: int = 45
     """Cap on the refined frames (a hand that is still far away goes faster)."""
     iterations: int = 150
@@ -201,7 +209,10 @@ def refine_motions(
     speed = _hand_speed(hand, lengths, t0, cfg)
     rows = torch.arange(batch, device=dev)
     d0 = dist[rows, t0]
-    n = torch.clamp(torch.ceil(d0 / speed - 1e-6), min=1, max=max(1, cfg.max_path_frames)).long()
+    root_gap = (trans[rows, t0] - goal_t).norm(dim=-1)
+    n_root = root_gap / (cfg.max_root_speed / cfg.fps)
+    n = torch.maximum(torch.ceil(d0 / speed - 1e-6), torch.ceil(n_root - 1e-6))
+    n = torch.clamp(n, min=1, max=max(1, cfg.max_path_frames)).long()
     speed = d0 / n
     n_max = int(n.max())
     k = torch.arange(1, n_max + 1, device=dev)[None].to(dtype)  # (1, K)
@@ -218,6 +229,10 @@ def refine_motions(
     n_fixed = len(ids)
     if support is not None and cfg.support > 0:
         near = support_candidates(body, shape.to(dev, dtype), target_r, target_t, support)
+        # What moves with the legs is foot planting's (it keeps exactly those vertices out):
+        # the goal frame may stand a foot under the table's edge, and pushing the leg out of
+        # the frames before the goal only made it jump back in at the last one (20 m/s).
+        near = near[~depends_on(body, near, leg_joint_ids(body))]
         if len(near):
             ids = torch.cat([ids, near.to(dev)])
             with torch.no_grad():

@@ -295,6 +295,31 @@ def test_refinement_ends_at_the_goal_on_a_straight_hand_path(anny_body):
     assert float(off.norm(dim=-1).max()) < 0.015
 
 
+
+def test_refinement_gives_a_far_root_the_frames_to_reach_the_goal(anny_body):
+    """A hand near its goal but a root 0.3 m from the goal root: the path is stretched to the
+    root's speed cap, so the root walks in instead of jumping in the last frame."""
+    body = anny_body
+    shape = body.default_shape()
+    rot, trans = standing_pose(body, shape)
+    frames = 10
+    motion_r, motion_t = rot.repeat(frames, 1, 1, 1), trans.repeat(frames, 1)
+    goal_r, goal_t = rot.clone(), trans + torch.tensor([0.3, 0.0, 0.0])
+    fast_hand = dict(radius=0.5, min_speed=3.0, max_speed=3.0, iterations=5)  # 0.1 m/frame
+
+    def refine(max_root_speed):
+        cfg = MNetRefineConfig(max_root_speed=max_root_speed, **fast_hand)
+        return refine_motions(body, motion_r[None], motion_t[None], torch.tensor([frames]),
+                              shape, goal_r, goal_t, cfg)
+
+    assert int(refine(100.0).path_frames[0]) == 3  # the hand path alone: 0.3 m / 0.1 m
+    res = refine(1.0)
+    assert int(res.path_frames[0]) == 9  # 0.3 m at 1 m/s, 30 fps
+    n = int(res.lengths[0])
+    steps = (res.translation[0, 1:n] - res.translation[0, : n - 1]).norm(dim=-1)
+    assert float(steps.max()) < 0.06 and float(steps[-1]) < 0.02, steps
+
+
 # --- generate() and evaluation ----------------------------------------------------------------
 @pytest.fixture(scope="module")
 def generated(anny_body):
