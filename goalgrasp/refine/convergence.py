@@ -2,8 +2,11 @@
 
 The loops are Adam steps on a loss that stops falling long before their iteration caps. Every
 ``window`` iterations :class:`Convergence` compares the mean loss of the last window with the
-previous window's and says stop when it fell by less than ``tolerance`` of it (or rose): the
-window mean smooths Adam's step-to-step noise. The losses are summed on their device and read
+previous window's and says stop when it fell by less than ``tolerance`` of it: the window
+mean smooths Adam's step-to-step noise. A window whose mean rose is not convergence but an
+overshoot, and the loop goes on (the MNet refinement stopped in one, with an arm that the
+support term had thrown clear of a table and the path term not yet brought back: the arm then
+swept back in one frame, 27 m/s). The losses are summed on their device and read
 once per window, so a GPU loop syncs with the host only every ``window`` steps. The caller's
 iteration cap still holds; ``tolerance`` 0 never stops early.
 """
@@ -47,4 +50,4 @@ class Convergence:
         previous, self._previous = self._previous, mean
         if previous is None or self.iterations < self.min_iterations:
             return False
-        return previous - mean <= self.tolerance * abs(previous)
+        return 0.0 <= previous - mean <= self.tolerance * abs(previous)

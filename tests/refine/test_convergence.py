@@ -19,6 +19,11 @@ def test_stops_once_the_window_mean_stops_falling():
     assert _stopped_at(losses, window=10, tolerance=0.01) == 50
 
 
+def test_a_window_that_rises_is_an_overshoot_and_the_loop_goes_on():
+    losses = [1.0] * 10 + [3.0] * 10 + [1.0 * 0.9 ** i for i in range(40)] + [0.015] * 40
+    assert _stopped_at(losses, window=10, tolerance=0.01) == 80
+
+
 def test_a_steadily_falling_loss_runs_to_the_end():
     losses = [0.97 ** i for i in range(200)]
     assert _stopped_at(losses, window=10, tolerance=0.01) is None
