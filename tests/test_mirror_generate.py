@@ -13,6 +13,7 @@ from goalgrasp.objects import builtin_object, place_object
 from goalgrasp.objects.mirror import mirror_object, mirror_placement, mirror_support
 from goalgrasp.objects.support import make_support
 from goalgrasp.pipeline import generate, resolve_start
+from goalgrasp.rollout import MotionModel
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 
@@ -26,7 +27,8 @@ def test_left_hand_of_the_mirrored_scene_is_the_mirror_of_the_right_hand(anny_bo
     mug = builtin_object("mug")
     placed = place_object(mug, position, yaw)
     shape = anny_body.default_shape()
-    rot, trans = resolve_start(anny_body, shape, placed.centre, start, 0.0)
+    legs = MotionModel.load(body=anny_body).start_legs  # the start generate() builds
+    rot, trans = resolve_start(anny_body, shape, placed.centre, start, 0.0, legs=legs)
     reflection = Reflection.sagittal(start, 0.0)
     m_rot, m_trans = mirror_pose(anny_body, rot[None], trans[None], reflection, shape)
     table = make_support("table", placed, start)

@@ -36,6 +36,7 @@ from goalgrasp.models.mnet import MNet, MNetConfig
 from goalgrasp.objects import BPSBasis
 from goalgrasp.rollout import DEFAULT_MNET_WEIGHTS, MotionModel, RolloutConfig, rollout
 from goalgrasp.rotations import rot6d_to_rotmat
+from goalgrasp.train.checkpoint import save_checkpoint
 from goalgrasp.train.mnet import (
     MNET_COMMAND,
     MNetLossConfig,
@@ -45,7 +46,7 @@ from goalgrasp.train.mnet import (
     output_statistics,
 )
 from tests.conftest import SHARED_DATA, assert_close
-from tests.models.test_mnet import FEATS, TINY, make_motion
+from tests.models.test_mnet import FEATS, TINY, make_motion, tiny_net
 
 CFEATS = dataclasses.replace(FEATS, contacts=True)
 NOISE = MNetInputNoise(rotation=0.03, translation=0.01)
@@ -273,11 +274,23 @@ def test_new_runs_default_to_contacts_and_noise_and_the_flags_turn_them_off():
 
 
 # --- old checkpoints --------------------------------------------------------------------------
-def test_the_shipped_weights_load_without_the_new_keys_and_roll_out(anny_body):
-    ckpt = load_checkpoint(DEFAULT_MNET_WEIGHTS, kind="mnet")
+def test_a_file_without_the_new_keys_loads_and_rolls_out(tmp_path, anny_body):
+    """Files from before the contacts (the first shipped MNet's, 2026-12-14) have no
+    ``contacts`` keys and no ``start_legs``: they build the plain network and inputs."""
+    shipped = load_checkpoint(DEFAULT_MNET_WEIGHTS, kind="mnet")
+    plain_net = tiny_net(anny_body)
+    basis = BPSBasis.create(FEATS.bps_points)
+    old = dataclasses.replace(
+        shipped, model_config={k: v for k, v in plain_net.config.to_dict().items()
+                               if k != "contacts"},
+        model_state=plain_net.state_dict(), bps_points=basis.points, bps_radius=basis.radius,
+        extra={"features": {k: v for k, v in FEATS.to_dict().items() if k != "contacts"}})
+    path = save_checkpoint(tmp_path / "old_mnet.pt", old)
+    ckpt = load_checkpoint(path, kind="mnet")
     assert "contacts" not in ckpt.model_config
     assert "contacts" not in ckpt.extra.get("features", {})
-    model = MotionModel.load(body=anny_body)
+    model = MotionModel.load(path, body=anny_body)
+    assert model.start_legs == "apose"
     assert model.net.config.contacts is False and model.features.contacts is False
     assert model.net.contact_head is None
     plain = MNet(MNetConfig.from_dict(ckpt.model_config))
