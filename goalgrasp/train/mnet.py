@@ -443,7 +443,7 @@ MNET_COMMAND = TrainCommand(
              ConfigOption("features.goal_body", help="leave the goal body out of the input "
                           "(the paper's inputs only)"),
              ConfigOption("features.contacts", help="leave the foot contacts out of the "
-                          "input and the output (as the shipped weights)"),
+                          "input and the output (as the first shipped weights)"),
              ConfigOption("noise.enabled", flag="--no-input-noise", help="train without "
                           "noise on the windows' past frames"),
              ConfigOption("noise.rotation", flag="--noise-rotation"),
