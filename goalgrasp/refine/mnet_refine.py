@@ -74,8 +74,9 @@ class MNetRefineConfig:
     """MNet frames before and after ``t0`` whose hand speed is averaged."""
     max_root_speed: float = 1.0
     """Cap of the root's mean speed from ``t0`` to the goal root, m/s: a body still far from
-    its goal pose gets more frames (with a short hand path alone it jumped into the goal in
-    the last frame, 9-13 cm)."""
+    its goal pose gets more frames, so that a short hand path does not rush the root into the
+    goal (a guard: the 9-13 cm last-frame root steps traced so far came from the legs' support
+    push instead)."""
     max_path_frames: int = 45
     """Cap on the refined frames (a hand that is still far away goes faster)."""
     iterations: int = 150
