@@ -96,6 +96,17 @@ class Support:
         """Highest support point, meters (0 for none)."""
         return float(self.vertices[:, 2].max()) if len(self.vertices) else 0.0
 
+    @property
+    def bottom(self) -> float:
+        """Lowest support point, meters (0 for none)."""
+        return float(self.vertices[:, 2].min()) if len(self.vertices) else 0.0
+
+    @property
+    def grounded(self) -> bool:
+        """True when the support stands on the ground (its bottom within :data:`MIN_TOP_M`
+        of z = 0); :meth:`signed_distance` then reads it as going on down into the ground."""
+        return not self.empty and self.bottom <= MIN_TOP_M
+
     def signed_distance(self, points: torch.Tensor) -> torch.Tensor:
         """Signed distance (..., P) of world ``points`` (..., P, 3) to the support, meters,
         negative inside (+inf everywhere for none); differentiable.
@@ -113,9 +124,8 @@ class Support:
             return q.clamp(min=0).norm(dim=-1) + q.max(dim=-1).values.clamp(max=0)
         if self._surface is None:
             self._surface = ObjectSurface(self.vertices, self.faces)
-            low = float(self.vertices[:, 2].min())
-            if low <= MIN_TOP_M:  # lower points read where the bottom is far: 25 cm up at most
-                self._floor = low + min(0.25, 0.5 * (self.top - low))
+            if self.grounded:  # lower points read where the bottom is far: 25 cm up at most
+                self._floor = self.bottom + min(0.25, 0.5 * (self.top - self.bottom))
         if self._floor is not None:
             points = torch.cat([points[..., :2], points[..., 2:].clamp(min=self._floor)], -1)
         surface = self._surface.to(points.device)
@@ -131,7 +141,7 @@ class Support:
             c, s = math.cos(self.box_yaw), math.sin(self.box_yaw)
             centre = np.asarray(self.box_centre, np.float64).copy()
             size = np.asarray(self.box_size, np.float64).copy()
-            if float(self.vertices[:, 2].min()) <= MIN_TOP_M:
+            if self.grounded:
                 centre[2] -= _GROUND_DEPTH_M / 2
                 size[2] += _GROUND_DEPTH_M
             self._box[key] = (

@@ -295,7 +295,6 @@ def test_refinement_ends_at_the_goal_on_a_straight_hand_path(anny_body):
     assert float(off.norm(dim=-1).max()) < 0.015
 
 
-
 def test_refinement_gives_a_far_root_the_frames_to_reach_the_goal(anny_body):
     """A hand near its goal but a root 0.3 m from the goal root: the path is stretched to the
     root's speed cap, so the root walks in instead of jumping in the last frame."""
