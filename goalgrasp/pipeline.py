@@ -44,6 +44,7 @@ from goalgrasp.objects.mirror import mirror_object, mirror_placement, mirror_sup
 from goalgrasp.objects.support import Support, make_support
 from goalgrasp.refine.foot_contact import FootPlantConfig, plant_feet
 from goalgrasp.refine.gnet_refine import GNetRefineConfig
+from goalgrasp.refine.look_at import LookAtConfig, look_at
 from goalgrasp.refine.mnet_refine import MNetRefineConfig, refine_motions
 from goalgrasp.rollout import MotionModel, RolloutConfig, rollout
 from goalgrasp.rotations import heading_angle
@@ -214,6 +215,8 @@ def generate(
     refine_config: MNetRefineConfig | None = None,
     gnet_refine_config: GNetRefineConfig | None = None,
     plant_config: FootPlantConfig | None = None,
+    look: bool = True,
+    look_config: LookAtConfig | None = None,
     support: Support | str | Path | None = "table",
     hand: str = "right",
     device: str | torch.device | None = None,
@@ -241,8 +244,11 @@ def generate(
             roll-out stopped).
         plant: after the refinements, pin the standing feet by moving the legs only
             (:func:`goalgrasp.refine.foot_contact.plant_feet`; our addition to the paper).
+        look: after foot planting, turn the neck and head of every frame toward the object
+            (:func:`goalgrasp.refine.look_at.look_at`; our addition; with ``refine`` only).
         progress: show the roll-out's progress bar.
-        rollout_config, refine_config, gnet_refine_config, plant_config: stage settings.
+        rollout_config, refine_config, gnet_refine_config, plant_config, look_config: stage
+            settings.
         support: what the object rests on (:func:`goalgrasp.objects.support.make_support`):
             ``"table"`` (default: a corpus-sized table under the object, on the side away
             from the start), ``"none"``, ``"box:W,D,H"`` (meters), a mesh file path, or a
@@ -277,11 +283,13 @@ def generate(
                               start_pose=start_pose, samples=samples, seed=seed, refine=refine,
                               progress=progress, plant=plant, rollout_config=rollout_config,
                               refine_config=refine_config, gnet_refine_config=gnet_refine_config,
-                              plant_config=plant_config, support=support, hand=hand,
+                              plant_config=plant_config, look=look, look_config=look_config,
+                              support=support, hand=hand,
                               device=device)
     options = dict(samples=samples, seed=seed, refine=refine, progress=progress, plant=plant,
                    rollout_config=rollout_config, refine_config=refine_config,
-                   gnet_refine_config=gnet_refine_config, plant_config=plant_config)
+                   gnet_refine_config=gnet_refine_config, plant_config=plant_config,
+                   look=look, look_config=look_config)
     gnet, mnet, body_model = _models(body, gnet, mnet, device)
     models = dict(body=body_model, gnet=gnet, mnet=mnet)
     choice = HandChoice(mode, mode, "given")
@@ -341,8 +349,8 @@ def _generate_left(obj, placed, object_position, object_yaw, shp, start, heading
 
 def _generate(object, object_position, object_yaw, shape, start_position, start_heading,
               start_pose, *, samples, seed, body, gnet, mnet, refine, progress, plant,
-              rollout_config, refine_config, gnet_refine_config, plant_config, support
-              ) -> list[Motion]:
+              rollout_config, refine_config, gnet_refine_config, plant_config, look,
+              look_config, support) -> list[Motion]:
     """Right-hand motions (:func:`generate`'s arguments; the models already loaded)."""
     gnet, mnet, body_model = _models(body, gnet, mnet)
     obj = _object(object)
@@ -393,6 +401,13 @@ def _generate(object, object_position, object_yaw, shape, start_position, start_
         rot, trans = plant_feet(body_model, rot, trans, shapes, mnet.fps, plant_config,
                                 lengths=lengths, support=distance)
     times["foot_planting_s"] = time.perf_counter() - clock
+    if refine and look:
+        clock = time.perf_counter()
+        # Our addition: the neck and head turn toward the object (nothing else moves).
+        rot = look_at(body_model, rot, trans, shapes,
+                      torch.as_tensor(centre, dtype=rot.dtype, device=rot.device)
+                      .expand(samples, 3), look_config)
+        times["look_at_s"] = time.perf_counter() - clock
     clock = time.perf_counter()
     motions = []
     for i in range(samples):
