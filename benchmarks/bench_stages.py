@@ -10,9 +10,10 @@ repeat, so every repeat does the same work). After one warm-up call at batch 1, 
 times, with ``time.perf_counter``:
 
 * ``generate()`` end to end, and its stages as it records them in
-  ``motion.meta["stage_seconds"]`` (GNet with refinement, MNet roll-out, MNet refinement,
-  foot planting, building the :class:`~goalgrasp.motion.Motion` objects, i.e. full-mesh
-  skinning); what is left of the end-to-end time is "other" (start pose, goal context);
+  ``motion.meta["stage_seconds"]`` (GNet with refinement, MNet roll-out, grounding and MNet
+  refinement, foot planting, head look-at, building the :class:`~goalgrasp.motion.Motion`
+  objects, i.e. full-mesh skinning); what is left of the end-to-end time is "other" (start
+  pose, goal context);
 * GNet's forward alone (``GoalGraspModel.sample(..., refine=False)``, same call); the GNet
   refinement is the repeat's GNet time minus this forward (paired per repeat);
 * export of one motion of the batch (npz, glb, bvh, html viewer) and its mp4 render at
@@ -60,8 +61,9 @@ TARGET_S, TARGET_MOTION_S = 2.0, 3.0
 #: Render size of the mp4 preview (width, height), pixels.
 RENDER_SIZE = (640, 480)
 #: generate()'s stage timers, in pipeline order: (meta key, row label).
-PIPELINE_STAGES = [("rollout_s", "MNet roll-out"), ("mnet_refine_s", "MNet refinement"),
-                   ("foot_planting_s", "foot planting"),
+PIPELINE_STAGES = [("rollout_s", "MNet roll-out"),
+                   ("mnet_refine_s", "grounding + MNet refinement"),
+                   ("foot_planting_s", "foot planting"), ("look_at_s", "head look-at"),
                    ("motions_s", "Motion objects (full-mesh skinning)")]
 #: Per-motion exports: (key, row label).
 EXPORTS = [("npz", "export npz"), ("glb", "export glb"), ("bvh", "export bvh"),

@@ -6,9 +6,12 @@
 
 Stages, each batched over the samples: GNet goal grasps for the approach from the start to
 the object (:class:`~goalgrasp.goal_grasp.GoalGraspModel`), their refinement, the MNet
-roll-out from the start pose (:func:`~goalgrasp.rollout.rollout`), the MNet refinement onto
-the goal grasp (:func:`~goalgrasp.refine.mnet_refine.refine_motions`), then one
-:class:`~goalgrasp.motion.Motion` per sample: its first frame is the start pose and its
+roll-out from the start pose (:func:`~goalgrasp.rollout.rollout`), its lowest sole kept on the
+floor (:func:`~goalgrasp.refine.grounding.ground_motions`), the MNet refinement onto the goal
+grasp (:func:`~goalgrasp.refine.mnet_refine.refine_motions`), foot planting
+(:func:`~goalgrasp.refine.foot_contact.plant_feet`), the head turned toward the object
+(:func:`~goalgrasp.refine.look_at.look_at`), then one :class:`~goalgrasp.motion.Motion` per
+sample: its first frame is the start pose and its
 ``grasp_frame`` the frame the grasp is reached (the last one).
 ``hand="left"`` runs all of it on the scene mirrored across the start's sagittal plane and
 mirrors the motions back; ``hand="auto"`` picks the hand per scene (:mod:`goalgrasp.hands`).
@@ -44,6 +47,7 @@ from goalgrasp.objects.mirror import mirror_object, mirror_placement, mirror_sup
 from goalgrasp.objects.support import Support, make_support
 from goalgrasp.refine.foot_contact import FootPlantConfig, plant_feet
 from goalgrasp.refine.gnet_refine import GNetRefineConfig
+from goalgrasp.refine.grounding import ground_motions
 from goalgrasp.refine.look_at import LookAtConfig, look_at
 from goalgrasp.refine.mnet_refine import MNetRefineConfig, refine_motions
 from goalgrasp.rollout import MotionModel, RolloutConfig, rollout
@@ -391,6 +395,8 @@ def _generate(object, object_position, object_yaw, shape, start_position, start_
     start = torch.full_like(lengths, -1)
     if refine:
         clock = time.perf_counter()
+        # Our addition: MNet's body may drift up (or sink); walking has no flight phase.
+        trans = ground_motions(body_model, rot, trans, shapes, lengths)
         ref = refine_motions(body_model, rot, trans, lengths, shapes, goal_r, goal_t,
                              refine_config, support=distance)
         rot, trans, lengths, start = ref.rotations, ref.translation, ref.lengths, ref.start
@@ -405,8 +411,7 @@ def _generate(object, object_position, object_yaw, shape, start_position, start_
         clock = time.perf_counter()
         # Our addition: the neck and head turn toward the object (nothing else moves).
         rot = look_at(body_model, rot, trans, shapes,
-                      torch.as_tensor(centre, dtype=rot.dtype, device=rot.device)
-                      .expand(samples, 3), look_config)
+                      torch.as_tensor(centre).expand(samples, 3), look_config)
         times["look_at_s"] = time.perf_counter() - clock
     clock = time.perf_counter()
     motions = []

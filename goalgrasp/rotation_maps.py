@@ -22,6 +22,7 @@ __all__ = [
     "rotmat_to_rotvec",
     "rotmat_to_unitquat",
     "rotvec_to_rotmat",
+    "so3_left_jacobian",
     "special_gramschmidt",
     "special_procrustes",
     "unitquat_to_rotmat",
@@ -175,3 +176,18 @@ def special_gramschmidt(columns: torch.Tensor, epsilon: float = 1e-8) -> torch.T
     y = y / y.norm(dim=-1, keepdim=True).clamp_min(epsilon)
     z = torch.linalg.cross(x, y)
     return torch.stack([x, y, z], dim=-1)
+
+
+def so3_left_jacobian(rotvec: torch.Tensor) -> torch.Tensor:
+    """(..., 3, 3) left Jacobian of SO(3) at (..., 3) rotation vectors:
+    ``exp(v + dv) = exp(J dv) exp(v)`` to first order."""
+    theta2 = (rotvec * rotvec).sum(-1)[..., None, None]
+    small = theta2 < 1e-8
+    theta2_safe = torch.where(small, torch.ones_like(theta2), theta2)
+    theta = theta2_safe.sqrt()
+    a = torch.where(small, 0.5 - theta2 / 24.0, (1.0 - torch.cos(theta)) / theta2_safe)
+    b = torch.where(small, 1.0 / 6.0 - theta2 / 120.0,
+                    (theta - torch.sin(theta)) / (theta2_safe * theta))
+    k = _skew(rotvec)
+    eye = torch.eye(3, dtype=rotvec.dtype, device=rotvec.device)
+    return eye + a * k + b * (k @ k)

@@ -12,6 +12,7 @@ from goalgrasp.rotation_maps import (
     rotmat_to_rotvec,
     rotmat_to_unitquat,
     rotvec_to_rotmat,
+    so3_left_jacobian,
     special_gramschmidt,
     special_procrustes,
     unitquat_to_rotmat,
@@ -125,3 +126,13 @@ def test_no_goalgrasp_module_imports_roma():
             if any(n == "roma" or n.startswith("roma.") for n in names):
                 offenders.append(f"{path.relative_to(package)}:{node.lineno}")
     assert not offenders, f"import roma in {offenders}; use goalgrasp.rotation_maps"
+
+
+@pytest.mark.parametrize("angle", [0.0, 1e-5, 0.7, 3.0])
+def test_left_jacobian_turns_a_small_change_of_the_rotation_vector_into_a_world_turn(angle):
+    torch.manual_seed(0)
+    axis = torch.nn.functional.normalize(torch.randn(3, dtype=torch.float64), dim=0)
+    v = angle * axis
+    dv = 1e-7 * torch.randn(3, dtype=torch.float64)
+    turn = rotvec_to_rotmat(v + dv) @ rotvec_to_rotmat(v).T  # exp(J dv) to first order
+    assert torch.allclose(rotmat_to_rotvec(turn), so3_left_jacobian(v) @ dv, atol=1e-12)

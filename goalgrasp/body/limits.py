@@ -69,7 +69,7 @@ import torch
 
 from goalgrasp.body.base import BodyModel
 from goalgrasp.body.limits_tables import ANNY_TABLE, FAMILIES, SMPLX_TABLE
-from goalgrasp.rotation_maps import rotmat_to_unitquat, rotvec_to_rotmat
+from goalgrasp.rotation_maps import rotmat_to_unitquat, rotvec_to_rotmat, so3_left_jacobian
 from goalgrasp.rotations import rotation_between
 
 __all__ = [
@@ -220,6 +220,23 @@ class JointLimits(torch.nn.Module):
         self._check("angles", angles, (self.num_joints, 3))
         distal, proximal, signs, _, _ = self._buffers_as(angles)
         return proximal @ swing_twist_matrix(angles * signs) @ distal.transpose(-1, -2)
+
+    def angle_rates(self, angles: torch.Tensor) -> torch.Tensor:
+        """How :meth:`from_angles` turns with each angle: (B, J, 3, 3) whose column k is the
+        rotation rate ``xi_k`` (parent-frame axis times rad per rad) with
+        ``dR / d angle_k = skew(xi_k) R``.
+
+        Args:
+            angles: (B, J, 3) radians (flexion, abduction, twist).
+        """
+        self._check("angles", angles, (self.num_joints, 3))
+        distal, proximal, signs, _, _ = self._buffers_as(angles)
+        a = angles * signs
+        swing_vec = torch.stack([a[..., 0], a[..., 1], torch.zeros_like(a[..., 0])], -1)
+        # R = C S(swing) T(twist) D^T: a swing rate is C J_l(swing) e_k, the twist's C S e_z.
+        swing_cols = so3_left_jacobian(swing_vec)[..., :2] * signs[..., None, :2]
+        twist_col = rotvec_to_rotmat(swing_vec)[..., 2:] * signs[..., None, 2:]
+        return proximal @ torch.cat([swing_cols, twist_col], -1)
 
     def violation(self, rotations: torch.Tensor) -> torch.Tensor:
         """(B, J, 3) radians beyond the limits (0 inside) for rotations (B, J, 3, 3)."""

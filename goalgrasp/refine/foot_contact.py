@@ -6,11 +6,12 @@ contact), pins the foot's sole vertices during each run where they were at the r
 frame, flattened onto the ground (between runs the foot keeps its own path, shifted so that it
 leaves and lands where it is pinned), and solves the leg joints (hips to ankles, in anatomical
 angles, inside the joint limits) for it over all frames at once, with a smoothness term and a
-pull towards the original angles. The root and the upper body are not touched, so the hand's
-path and the grasp stay exactly as they were. The first frame (the start pose) is kept;
-the last one's legs may move, so that the final stance stands where the feet landed.
-With a support, a support term keeps the leg vertices that come near it out of it
-(:mod:`goalgrasp.refine.support_term`).
+pull towards the original angles (Levenberg-Marquardt, :mod:`goalgrasp.refine.foot_lm`, or
+Adam). The root and the upper body are not touched, so the hand's path and the grasp stay
+exactly as they were. The first frame (the start pose) is kept; the last one's legs may move,
+so that the final stance stands where the feet landed. A ground term keeps the soles and the
+other leg vertices that come near the floor above it. With a support, a support term keeps
+the leg vertices that come near it out of it (:mod:`goalgrasp.refine.support_term`).
 """
 
 from __future__ import annotations
@@ -20,8 +21,8 @@ from dataclasses import dataclass
 
 import torch
 
-from goalgrasp.body.base import BodyModel
-from goalgrasp.body.limits import joint_limits
+from goalgrasp.body.base import BodyModel, RestState
+from goalgrasp.body.limits import JointLimits, joint_limits
 from goalgrasp.features import repeat_rest
 from goalgrasp.refine.convergence import Convergence
 from goalgrasp.refine.partial_pose import PartialPose, depends_on
@@ -32,7 +33,8 @@ from goalgrasp.refine.support_term import (
     support_penalty,
 )
 
-__all__ = ["FootPlantConfig", "foot_contacts_of", "leg_joint_ids", "plant_feet"]
+__all__ = ["FootPlantConfig", "PlantProblem", "foot_contacts_of", "leg_joint_ids", "plant_feet",
+           "plant_loss"]
 
 
 @dataclass
@@ -42,6 +44,8 @@ class FootPlantConfig:
     height: float = 0.05       #: a foot whose lowest sole vertex is below this (m) ...
     speed: float = 1.0         #: ... and whose sole centre moves slower than this (m/s) stands
     min_frames: int = 4        #: shorter contact runs are ignored
+    solver: str = "lm"         #: "lm": Levenberg-Marquardt (refine/foot_lm.py); "adam"
+    lm_iterations: int = 8     #: Levenberg-Marquardt steps
     iterations: int = 150      #: Adam steps, at most
     tolerance: float = 0.01    #: stop once a window's mean loss falls less than this (0: off)
     window: int = 10           #: steps per convergence window (:mod:`.convergence`)
@@ -55,6 +59,11 @@ class FootPlantConfig:
     smooth: float = 100.0      #: per rad^2 of leg angle acceleration (per frame^2)
     limits: float = 1e3        #: per rad^2 beyond the joint limits
     support: float = 20.0      #: per meter of summed vertex depth inside the support
+
+
+def _height(points: torch.Tensor) -> torch.Tensor:
+    """Signed distance (..., P) of points (..., P, 3) to the floor (z = 0), meters."""
+    return points[..., 2]
 
 
 def leg_joint_ids(body: BodyModel) -> torch.Tensor:
@@ -177,6 +186,90 @@ def _pins(soles: torch.Tensor, length: int, fps: float, cfg: FootPlantConfig,
     return target, weight
 
 
+@dataclass
+class PlantProblem:
+    """Foot planting's loss, set up for B padded motions of T frames (built by
+    :func:`plant_feet`; the solvers read it).
+
+    Attributes:
+        body, legs (L,), limits: the body, the leg joints that move and their joint limits.
+        rotations: (B, T, J, 3, 3) the input motions; translation: (B, T, 3) meters (fixed).
+        rest: the rest state of the B * T frames' bodies, of the vertices the terms read:
+            the soles' sample first, then the other leg vertices near the floor, then those
+            near the support (each may be none).
+        angles0: (B, T, L, 3) the input's anatomical leg angles, radians.
+        targets, weights, soles: per foot (left, right), the sole targets (B, T, n, 3), their
+            weights (B, T) and the sole vertices' rows in ``rest`` (n,).
+        grounded: (G,) the rows the ground term keeps above the floor: the soles and the leg
+            vertices that come within 5 cm of it.
+        valid: (B, T) 1 on the motions' frames, 0 on padding; free: the same but 0 at frame
+            0 (the start pose is kept).
+        support: signed distance to the support, or None (no support term).
+        config: the weights; poser: partial posing of the legs.
+    """
+
+    body: BodyModel
+    legs: torch.Tensor
+    limits: JointLimits
+    rotations: torch.Tensor
+    translation: torch.Tensor
+    rest: RestState
+    angles0: torch.Tensor
+    targets: list[torch.Tensor]
+    weights: list[torch.Tensor]
+    soles: list[torch.Tensor]
+    grounded: torch.Tensor
+    valid: torch.Tensor
+    free: torch.Tensor
+    support: SupportDistance | None
+    config: FootPlantConfig
+    poser: PartialPose
+
+
+def plant_loss(problem: PlantProblem, delta: torch.Tensor
+               ) -> tuple[torch.Tensor, torch.Tensor]:
+    """Foot planting's loss (B,) for leg angle increments ``delta`` (B, T, L, 3) radians
+    (frames that are not free are held), and the rotations (B, T, J, 3, 3) they give."""
+    pb, cfg = problem, problem.config
+    batch, frames = pb.valid.shape
+    free = pb.free[..., None, None]                                        # (B, T, 1, 1)
+    angles = pb.angles0 + delta * free
+    rot = pb.rotations.index_copy(2, pb.legs, pb.limits.from_angles(angles))
+    v = pb.poser.vertices(rot.flatten(0, 1)).reshape(batch, frames, -1, 3)
+    loss = v.new_zeros(batch)
+    for f in (0, 1):
+        err = (v[:, :, pb.soles[f]] - pb.targets[f]).square().sum(-1).mean(-1)
+        loss = loss + cfg.feet * (pb.weights[f] * err).sum(1)
+    below = v[:, :, pb.grounded, 2].clamp(max=0).square().sum(-1)
+    loss = loss + cfg.ground * (pb.valid * below).sum(1)
+    if pb.support is not None:  # the soles and the leg vertices near it
+        inside = support_penalty(pb.support(v))                                # (B, T)
+        loss = loss + cfg.support * (inside * pb.free).sum(1)
+    loss = loss + cfg.prior * (delta * free).square().sum((1, 2, 3))
+    acc = angles[:, 2:] - 2 * angles[:, 1:-1] + angles[:, :-2]
+    inner = pb.valid[:, 2:, None, None]  # a second difference needs its next frame
+    loss = loss + cfg.smooth * (acc * free[:, 1:-1] * inner).square().sum((1, 2, 3))
+    over = torch.relu(pb.limits.lower - angles) + torch.relu(angles - pb.limits.upper)
+    loss = loss + cfg.limits * (over.square() * free).sum((1, 2, 3))
+    return loss, rot
+
+
+def _plant_adam(problem: PlantProblem) -> torch.Tensor:
+    """Leg angle increments (B, T, L, 3) from Adam on :func:`plant_loss` (detached)."""
+    cfg = problem.config
+    delta = torch.zeros_like(problem.angles0, requires_grad=True)
+    optim = torch.optim.Adam([delta], lr=cfg.lr)
+    stop = Convergence(cfg.window, cfg.tolerance, min_iterations=2 * cfg.window)
+    for _ in range(cfg.iterations):
+        optim.zero_grad(set_to_none=True)
+        loss = plant_loss(problem, delta)[0].sum()
+        loss.backward()
+        optim.step()
+        if stop.update(loss):
+            break
+    return delta.detach()
+
+
 def plant_feet(
     body: BodyModel,
     rotations: torch.Tensor,
@@ -203,6 +296,8 @@ def plant_feet(
         rotations and translation of the input's shapes.
     """
     cfg = config or FootPlantConfig()
+    if cfg.solver not in ("lm", "adam"):
+        raise ValueError(f"FootPlantConfig.solver must be 'lm' or 'adam', got {cfg.solver!r}.")
     single = rotations.dim() == 4
     rot_in = rotations[None] if single else rotations
     trans_in = translation[None] if single else translation
@@ -215,12 +310,18 @@ def plant_feet(
     dtype, dev = rot_in.dtype, rot_in.device
     legs = leg_joint_ids(body).to(dev)
     leg_limits = joint_limits(body).subset(legs).to(dtype)
-    lower, upper = leg_limits.lower, leg_limits.upper
     regions = body.regions
     soles = [regions.left_sole[::3], regions.right_sole[::3]]
     ids = torch.cat(soles).unique()
     pos = [torch.searchsorted(ids, s.contiguous()) for s in soles]
     shapes = shape.expand(batch, -1) if shape.shape[0] == 1 else shape
+    # Leg vertices near the floor besides the soles (a foot's edges; the knees of a body that
+    # MNet crouches): the ground term keeps them above it too.
+    floor = support_candidates(body, shapes.to(dtype), rot_in, trans_in, _height, radius=0.05,
+                               cap=120, stride=6)
+    floor = floor[depends_on(body, floor, legs) & ~torch.isin(floor, ids.to(floor.device))]
+    ids = torch.cat([ids, floor.to(ids.device)])
+    grounded = torch.arange(len(ids))
     if support is not None and cfg.support > 0:
         near = support_candidates(body, shapes.to(dtype), rot_in, trans_in, support, cap=400,
                                   stride=3)
@@ -249,44 +350,21 @@ def plant_feet(
     # Frame 0 (the start pose) and the padding stay as they are.
     free = valid.clone()
     free[:, 0] = 0.0
-    free = free[..., None, None]                                          # (B, T, 1, 1)
-    delta = torch.zeros(batch, frames, len(legs), 3, dtype=dtype, device=dev,
-                        requires_grad=True)
-    inner = valid[:, 2:, None, None]  # a second difference needs its next frame
-    optim = torch.optim.Adam([delta], lr=cfg.lr)
-    poser = PartialPose(body, repeat_rest(rest, frames), flat_r, flat_t, legs)  # legs move
+    problem = PlantProblem(
+        body=body, legs=legs, limits=leg_limits, rotations=rot_in, translation=trans_in,
+        rest=repeat_rest(rest, frames), angles0=angles0, targets=targets, weights=weights,
+        soles=pos, grounded=grounded.to(dev), valid=valid, free=free,
+        support=support if cfg.support > 0 else None, config=cfg,
+        poser=PartialPose(body, repeat_rest(rest, frames), flat_r, flat_t, legs))
+    if cfg.solver == "lm":
+        from goalgrasp.refine.foot_lm import plant_levenberg_marquardt
 
-    def evaluate():
-        angles = angles0 + delta * free
-        leg_rot = leg_limits.from_angles(angles)
-        rot = rot_in.index_copy(2, legs, leg_rot)
-        v = poser.vertices(rot.flatten(0, 1)).reshape(batch, frames, -1, 3)
-        loss = 0.0
-        for f in (0, 1):
-            err = (v[:, :, pos[f]] - targets[f]).square().sum(-1).mean(-1)
-            loss = loss + cfg.feet * (weights[f] * err).sum()
-            below = v[:, :, pos[f], 2].clamp(max=0).square().sum(-1)
-            loss = loss + cfg.ground * (valid * below).sum()
-        if support is not None and cfg.support > 0:  # the soles and the leg vertices near it
-            inside = support_penalty(support(v))                               # (B, T)
-            loss = loss + cfg.support * (inside * free[..., 0, 0]).sum()
-        loss = loss + cfg.prior * (delta * free).square().sum()
-        acc = angles[:, 2:] - 2 * angles[:, 1:-1] + angles[:, :-2]
-        loss = loss + cfg.smooth * (acc * free[:, 1:-1] * inner).square().sum()
-        over = torch.relu(lower - angles) + torch.relu(angles - upper)
-        loss = loss + cfg.limits * (over.square() * free).sum()
-        return loss, rot
-
-    stop = Convergence(cfg.window, cfg.tolerance, min_iterations=2 * cfg.window)
-    for _ in range(cfg.iterations):
-        optim.zero_grad(set_to_none=True)
-        loss, _ = evaluate()
-        loss.backward()
-        optim.step()
-        if stop.update(loss):
-            break
+        delta = plant_levenberg_marquardt(problem, cfg.lm_iterations)
+    else:
+        delta = _plant_adam(problem)
     with torch.no_grad():
-        _, rot = evaluate()
+        _, rot = plant_loss(problem, delta)
+    free = free[..., None, None]
     keep = free[..., None] > 0                                            # (B, T, 1, 1, 1)
     out = torch.where(keep, rot.detach(), rot_in)
     return (out[0] if single else out), translation

@@ -39,6 +39,7 @@ import torch
 from goalgrasp._checks import check_shape
 from goalgrasp.body import BodyModel
 from goalgrasp.features import repeat_rest
+from goalgrasp.refine.smoothing import gaussian_smooth
 from goalgrasp.rotation_maps import rotmat_to_rotvec, rotvec_to_rotmat
 
 __all__ = ["LookAtConfig", "look_at"]
@@ -145,16 +146,8 @@ def _angles(direction: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 def _smooth(x: torch.Tensor, sigma: float) -> torch.Tensor:
-    """(B, T) series smoothed along T by a Gaussian of ``sigma`` frames (edges repeated);
-    the first frame stays as it is (the start pose)."""
-    radius = int(math.ceil(3 * sigma))
-    if sigma <= 0 or radius == 0 or x.shape[1] < 2:
-        return x
-    k = torch.arange(-radius, radius + 1, dtype=x.dtype, device=x.device)
-    kernel = torch.exp(-0.5 * (k / sigma) ** 2)
-    padded = torch.nn.functional.pad(x[:, None], (radius, radius), mode="replicate")
-    out = torch.nn.functional.conv1d(padded, (kernel / kernel.sum())[None, None])[:, 0]
-    return torch.cat([x[:, :1], out[:, 1:]], 1)
+    """(B, T) series smoothed along T; the first frame stays as it is (the start pose)."""
+    return torch.cat([x[:, :1], gaussian_smooth(x, sigma)[:, 1:]], 1)
 
 
 def _wrap(angle: torch.Tensor) -> torch.Tensor:

@@ -80,8 +80,15 @@ class PartialPose:
     def vertices(self, rotations: torch.Tensor) -> torch.Tensor:
         """(N, V', 3) posed vertices for rotations (N, J, 3, 3) that differ from the fixed
         poses' only at the moving joints (differentiable)."""
+        return self.pose(rotations)[0]
+
+    def pose(self, rotations: torch.Tensor
+             ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """:meth:`vertices` (N, V', 3) with the skinning rotations ``F A`` (N, J, 3, 3) and the
+        world joint positions (N, J, 3) (meters) they were skinned with."""
         if self.full:
-            return self.body.pose(self.rest, rotations, self.translation).vertices
+            out = self.body.pose(self.rest, rotations, self.translation)
+            return out.vertices, out.global_rotations, out.joints
         batch = rotations.shape[0]
         offsets = self.offsets.expand(batch, -1, -1)
         glob_r, glob_p = self.chained.clone(), self.joints.clone()
@@ -91,5 +98,6 @@ class PartialPose:
             glob_r[:, idx] = parent_r @ rotations[:, idx]
             glob_p[:, idx] = glob_p[:, par] + (parent_r @ offsets[:, idx, :, None])[..., 0]
         glob = skinning_rotations(glob_r, self.rest.orientations)
-        return linear_blend_skinning(self.rest.vertices.expand(batch, -1, -1), self.weights,
-                                     self.indices, glob, glob_p, self.rest.joints)
+        vertices = linear_blend_skinning(self.rest.vertices.expand(batch, -1, -1), self.weights,
+                                         self.indices, glob, glob_p, self.rest.joints)
+        return vertices, glob, glob_p

@@ -463,3 +463,19 @@ def test_bad_inputs(bodies):
         joint_limits(SimpleNamespace(name="foo", joint_names=["root"]))
     with pytest.raises(ValueError, match="table joints"):
         joint_limits(SimpleNamespace(name="anny", joint_names=["root", "toe1-1.L"]))
+
+
+@pytest.mark.parametrize("backend", ["anny", "smplx"])
+def test_angle_rates_are_the_derivatives_of_from_angles(bodies, backend):
+    body, limits = bodies[backend]
+    torch.manual_seed(0)
+    for scale in (1.0, 1e-6):  # away from and at the neutral pose (the small-angle branch)
+        angles = scale * torch.randn(3, body.num_joints, 3, dtype=torch.float64)
+        rot, rates = limits.from_angles(angles), limits.angle_rates(angles)
+        for k in range(3):
+            step = torch.zeros_like(angles)
+            step[..., k] = 1e-6
+            d_rot = (limits.from_angles(angles + step) - limits.from_angles(angles - step)) / 2e-6
+            skew = d_rot @ rot.transpose(-1, -2)  # skew(xi_k) when R(angles) turns as claimed
+            xi = torch.stack([skew[..., 2, 1], skew[..., 0, 2], skew[..., 1, 0]], -1)
+            assert torch.allclose(xi, rates[..., k], atol=1e-6), (backend, scale, k)

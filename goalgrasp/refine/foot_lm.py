@@ -1,0 +1,260 @@
+"""Levenberg-Marquardt for foot planting: the same loss as Adam's, in a few second-order steps.
+
+:func:`goalgrasp.refine.foot_contact.plant_feet` with ``FootPlantConfig.solver = "lm"``
+minimises :func:`~goalgrasp.refine.foot_contact.plant_loss` over the leg joints' anatomical
+angle increments ``delta`` (B, T, L, 3) (the first frame and the padding held).
+
+Jacobians, per frame. Of the vertices with respect to each leg joint's world-frame rotation
+increment ``w_a`` (about the joint), analytic as in :mod:`goalgrasp.refine.gnet_lm`: vertex v
+moves by ``w_a x (u_va - s_va p_a)`` (``s_va`` its summed skinning weight on joints at or below
+a, ``u_va`` the same blend of their transforms applied to it, ``p_a`` the joint's position).
+Of ``w_a`` with respect to the joint's three angles: ``F_p xi_k``, where ``xi_k`` is the
+parent-frame rotation rate of ``from_angles`` along angle k
+(:meth:`~goalgrasp.body.limits.JointLimits.angle_rates`, closed form) and ``F_p`` the
+parent's world rotation.
+
+Residuals. Squared terms as they are: the pinned sole vertices, the leg vertices below the
+floor, the pull toward the input angles, the joint-limit excess and the angle accelerations.
+The support term (summed depth e past the margin, an L1 term ``c e``) is iteratively
+reweighted: ``r = sqrt(c max(e, eps) / 2)`` with ``dr = sqrt(c / (2 max(e, eps))) de``, so that
+``r^2`` has the term's gradient at the current depth and a curvature of ``c / max(e, eps)``.
+
+Solve. Every term but the accelerations is per frame, so the Gauss-Newton matrix is block
+banded: a (3L x 3L) block per frame plus the second differences, which couple each angle to
+its own values two frames either side. ``(H + lambda diag(H)) step = -g`` is solved per motion
+by a block-banded Cholesky factorisation, a loop over the frames with (B, 3L, 3L) blocks (no
+host reads). A step is kept where the true loss fell and refused otherwise, with lambda by
+Nielsen's rule, as in the GNet refinement's solver: the loss never rises.
+Conventions: meters, radians, the body's dtype and device.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from goalgrasp.refine.foot_contact import PlantProblem, plant_loss
+from goalgrasp.refine.gnet_lm import IRLS_EPS, _rows, skinning_mix
+from goalgrasp.refine.partial_pose import subtree_mask
+from goalgrasp.refine.support_term import SUPPORT_MARGIN_M
+
+__all__ = ["plant_levenberg_marquardt"]
+
+
+class _Linearised:
+    """Gradient (B, T, P) and the block-banded Gauss-Newton matrix of :func:`plant_loss` at
+    one ``delta``: ``diag`` (B, T, P, P) blocks plus the accelerations' scalar couplings
+    ``band`` = (c0 (B, T), c1 (B, T-1), c2 (B, T-2)) times the identity, P = 3 L."""
+
+    def __init__(self, pb: PlantProblem, mix: torch.Tensor, share: torch.Tensor,
+                 sub: torch.Tensor, delta: torch.Tensor) -> None:
+        cfg = pb.config
+        batch, frames, n_legs = delta.shape[:3]
+        n = batch * frames
+        p_dim = 3 * n_legs
+        free = pb.free                                                       # (B, T)
+        angles = pb.angles0 + delta * free[..., None, None]
+        rot = pb.rotations.index_copy(2, pb.legs, pb.limits.from_angles(angles))
+        flat = rot.flatten(0, 1)
+        with torch.no_grad():
+            verts, glob, joints = pb.poser.pose(flat)                        # (N, V, 3) ...
+        rest = pb.rest
+        chained = glob if rest.orientations is None else glob @ rest.orientations.transpose(-1, -2)
+        # Vertex Jacobian w.r.t. the world-frame increments of the leg joints (N, V, A, 3, 3).
+        rest_j = rest.joints.expand(n, -1, -1)
+        g_sub, p_sub = glob[:, sub], joints[:, sub]
+        x = rest.vertices.expand(n, -1, -1)
+        # Each subtree joint's transform applied to each vertex: (N, V, S, 3).
+        moved = (torch.einsum("nsij,nvj->nvsi", g_sub, x)
+                 + (p_sub - (g_sub @ rest_j[:, sub, :, None])[..., 0])[:, None])
+        u = torch.einsum("vas,nvsi->nvai", mix, moved)                      # (N, V, A, 3)
+        lever = u - share[None, :, :, None] * joints[:, None, pb.legs]
+        # Angle rates (parent frame, from_angles' own) turned into the world frame.
+        rates = pb.limits.angle_rates(angles).flatten(0, 1)                 # (N, A, 3, 3k)
+        parents = pb.body.parents_tensor.to(delta.device)[pb.legs]
+        axes = chained[:, parents] @ rates                                   # (N, A, 3, 3k)
+        axes = axes * free.reshape(n, 1, 1, 1)                               # held frames: 0
+        # dv / d angle (a, k) = axis_ak x lever_va -> (N, V, 3, A, 3) -> (N, V, 3, P).
+        jv = torch.linalg.cross(axes.transpose(-1, -2)[:, None],             # (N, 1, A, k, 3)
+                                lever[:, :, :, None, :].expand(-1, -1, -1, 3, -1), dim=-1)
+        jv = jv.permute(0, 1, 4, 2, 3).reshape(n, -1, 3, p_dim)
+        blocks = verts.new_zeros(n, p_dim, p_dim)
+        grad = verts.new_zeros(n, p_dim)
+
+        def add(r: torch.Tensor, j: torch.Tensor) -> None:
+            """Residuals (N, R) with their Jacobian (N, R, P)."""
+            nonlocal blocks, grad
+            blocks = blocks + j.transpose(1, 2) @ j
+            grad = grad + (j.transpose(1, 2) @ r[..., None])[..., 0]
+
+        valid = pb.valid.reshape(n)
+        hinges = []  # one-sided terms not violated now: (value q, dq (N, R, P), weight c)
+        for f in (0, 1):
+            rows = pb.soles[f]
+            scale = (cfg.feet * pb.weights[f].reshape(n) / len(rows)).sqrt()[:, None, None]
+            e = verts[:, rows] - pb.targets[f].flatten(0, 1)
+            add((scale * e).flatten(1), (scale[..., None] * jv[:, rows]).flatten(1, 2))
+        z = verts[:, pb.grounded, 2]
+        below = (z < 0).to(z.dtype) * (cfg.ground * valid).sqrt()[:, None]
+        add(below * z, below[..., None] * jv[:, pb.grounded, 2])
+        hinges.append((z, jv[:, pb.grounded, 2],
+                       cfg.ground * valid[:, None] * (z >= 0).to(z.dtype)))
+        if pb.support is not None:
+            sd, d_sd = _rows(lambda q: pb.support(q)[..., None], verts)        # (N, V, 1, 3)
+            excess = torch.relu(SUPPORT_MARGIN_M - sd[..., 0])
+            c = cfg.support * free.reshape(n)[:, None] * (excess > 0).to(excess.dtype)
+            floor = excess.clamp_min(IRLS_EPS)
+            d_ex = -(d_sd[:, :, 0, None, :] @ jv)[:, :, 0]                   # (N, V, P)
+            # r^2 has the term's gradient c de here and the curvature c / max(e, eps).
+            add((c * floor / 2).sqrt(), (c / (2 * floor)).sqrt()[..., None] * d_ex)
+            # As a hinge: past the margin is below 0; linearised as a squared term at IRLS_EPS.
+            outside = cfg.support * free.reshape(n)[:, None] * (excess <= 0).to(excess.dtype)
+            hinges.append((sd[..., 0] - SUPPORT_MARGIN_M, -d_ex, outside / (2 * IRLS_EPS)))
+        eye = torch.eye(p_dim, dtype=verts.dtype, device=verts.device)
+        f_n = free.reshape(n, 1)
+        prior = cfg.prior ** 0.5 * f_n
+        add(prior * delta.reshape(n, p_dim), prior[..., None] * eye)
+        a = angles.reshape(n, p_dim)
+        lower, upper = pb.limits.lower.reshape(-1), pb.limits.upper.reshape(-1)
+        over = torch.relu(lower - a) + torch.relu(a - upper)
+        sign = (a > upper).to(a.dtype) - (a < lower).to(a.dtype)
+        lim = (cfg.limits * f_n) ** 0.5
+        add(lim * over, torch.diag_embed(lim * sign))
+        # Accelerations: r_t = sqrt(s) m_t (a_t - 2 a_t+1 + a_t+2), m_t = free_t+1 valid_t+2.
+        acc = (angles[:, 2:] - 2 * angles[:, 1:-1] + angles[:, :-2]).flatten(2)  # (B, T-2, P)
+        m = free[:, 1:-1] * pb.valid[:, 2:] * cfg.smooth ** 0.5                  # (B, T-2)
+        r_acc = m[..., None] * acc
+        coef = (1.0, -2.0, 1.0)
+        grad = grad.reshape(batch, frames, p_dim)
+        c0 = free.new_zeros(batch, frames)
+        c1 = free.new_zeros(batch, frames - 1)
+        c2 = free.new_zeros(batch, frames - 2)
+        span = frames - 2
+        for i in range(3):
+            fi = free[:, i:i + span]
+            grad[:, i:i + span] += (m * coef[i] * fi)[..., None] * r_acc
+            c0[:, i:i + span] += (m * coef[i] * fi) ** 2
+        f0, f1, f2 = free[:, :span], free[:, 1:1 + span], free[:, 2:]
+        c1[:, :span] += m ** 2 * coef[0] * coef[1] * f0 * f1
+        c1[:, 1:] += m ** 2 * coef[1] * coef[2] * f1 * f2
+        c2 += m ** 2 * coef[0] * coef[2] * f0 * f2
+        blocks = blocks.reshape(batch, frames, p_dim, p_dim)
+        # Held frames: an identity block and no gradient, so their step is 0.
+        held = (free == 0)[..., None, None]
+        self.diag = torch.where(held, eye, blocks)
+        self.grad = torch.where(held[..., 0], torch.zeros_like(grad), grad)
+        self.band = (c0, c1, c2)
+        q, dq, c = (torch.cat(x, 1) for x in zip(*hinges, strict=True))
+        self.hinge = (q, dq * free.reshape(n, 1, 1), c)
+
+    def solve(self, lam: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(B, T, P) damped Gauss-Newton step and (B,) the loss decrease its model predicts;
+        the hinges this step would violate join as residuals and the step is solved again
+        (one active-set round)."""
+        batch, frames, p_dim = self.grad.shape
+        diag, grad = self.diag, self.grad
+        for _ in range(2):
+            d = torch.diagonal(diag, dim1=-2, dim2=-1) + self.band[0][..., None]
+            damp = torch.diag_embed(lam * d + 1e-9)
+            step = -_band_solve(diag + damp, self.band, grad)
+            if diag is not self.diag:
+                break
+            q, dq, c = self.hinge
+            predicted = q + (dq @ step.reshape(-1, p_dim, 1))[..., 0]          # (N, R)
+            w = c * (predicted < 0).to(q.dtype)
+            diag = self.diag + (dq.transpose(1, 2) @ (w[..., None] * dq)).reshape(diag.shape)
+            grad = self.grad + (dq.transpose(1, 2) @ (w * q)[..., None]).reshape(grad.shape)
+        model = _band_matvec(diag, self.band, step)
+        # The model of the loss (a sum of squared residuals): |r + J step|^2.
+        gain = -(2 * (grad * step).sum((1, 2)) + (step * model).sum((1, 2)))
+        return step, gain
+
+
+def _band_matvec(diag: torch.Tensor, band: tuple[torch.Tensor, ...], x: torch.Tensor
+                 ) -> torch.Tensor:
+    """(B, T, P) product of the block-banded matrix (``diag`` blocks plus ``band`` scalar
+    couplings times the identity) with x (B, T, P)."""
+    c0, c1, c2 = band
+    y = (diag @ x[..., None])[..., 0] + c0[..., None] * x
+    y[:, :-1] += c1[..., None] * x[:, 1:]
+    y[:, 1:] += c1[..., None] * x[:, :-1]
+    y[:, :-2] += c2[..., None] * x[:, 2:]
+    y[:, 2:] += c2[..., None] * x[:, :-2]
+    return y
+
+
+def _band_solve(diag: torch.Tensor, band: tuple[torch.Tensor, ...], rhs: torch.Tensor
+                ) -> torch.Tensor:
+    """Solve the symmetric positive definite block-banded system (bandwidth 2 blocks) for
+    (B, T, P) right-hand sides by block Cholesky, frame by frame."""
+    c0, c1, c2 = band
+    batch, frames, p_dim = rhs.shape
+    eye = torch.eye(p_dim, dtype=rhs.dtype, device=rhs.device)
+    inv = [None] * frames                     # L_tt^-1
+    sub1 = [None] * frames                    # L_t,t-1
+    sub2 = [None] * frames                    # L_t,t-2
+    for t in range(frames):
+        s = diag[:, t] + c0[:, t, None, None] * eye
+        if t >= 1:
+            s = s - sub1[t] @ sub1[t].transpose(-1, -2)
+        if t >= 2:
+            s = s - sub2[t] @ sub2[t].transpose(-1, -2)
+        low = torch.linalg.cholesky(s)
+        inv[t] = torch.linalg.solve_triangular(low, eye.expand(batch, -1, -1), upper=False)
+        if t + 1 < frames:
+            e1 = c1[:, t, None, None] * eye
+            if t >= 1:  # L_t+1,t-1 (set at t-1) times L_t,t-1^T
+                e1 = e1 - sub2[t + 1] @ sub1[t].transpose(-1, -2)
+            sub1[t + 1] = e1 @ inv[t].transpose(-1, -2)
+        if t + 2 < frames:
+            sub2[t + 2] = c2[:, t, None, None] * inv[t].transpose(-1, -2)
+    y = [None] * frames
+    for t in range(frames):
+        b = rhs[:, t, :, None]
+        if t >= 1:
+            b = b - sub1[t] @ y[t - 1]
+        if t >= 2:
+            b = b - sub2[t] @ y[t - 2]
+        y[t] = inv[t] @ b
+    x = [None] * frames
+    for t in reversed(range(frames)):
+        b = y[t]
+        if t + 1 < frames:
+            b = b - sub1[t + 1].transpose(-1, -2) @ x[t + 1]
+        if t + 2 < frames:
+            b = b - sub2[t + 2].transpose(-1, -2) @ x[t + 2]
+        x[t] = inv[t].transpose(-1, -2) @ b
+    return torch.stack(x, 1)[..., 0]
+
+
+def plant_levenberg_marquardt(problem: PlantProblem, iterations: int = 10,
+                              damping: float = 1e-3) -> torch.Tensor:
+    """Leg angle increments (B, T, L, 3) minimising :func:`plant_loss` from zero with
+    ``iterations`` damped Gauss-Newton steps (module docstring); ``damping``: the first
+    lambda."""
+    pb = problem
+    body = pb.body
+    ids = pb.rest.vertex_ids
+    sub = torch.nonzero(subtree_mask(body, pb.legs)).reshape(-1).to(pb.legs.device)
+    mix, share = skinning_mix(body, ids, pb.legs)
+    mix = mix[:, :, sub]
+    delta = torch.zeros_like(pb.angles0)
+    batch, frames, n_legs = delta.shape[:3]
+    with torch.no_grad():
+        loss = plant_loss(pb, delta)[0]
+        state = _Linearised(pb, mix, share, sub, delta)
+        lam = torch.full((batch, 1, 1), float(damping), dtype=delta.dtype, device=delta.device)
+        nu = torch.full_like(lam, 2.0)
+        for _ in range(iterations):
+            step, gain = state.solve(lam)                                      # (B, T, P)
+            cand_delta = delta + step.reshape(delta.shape)
+            cand_loss = plant_loss(pb, cand_delta)[0]
+            better = cand_loss < loss                                          # (B,)
+            rho = (loss - cand_loss) / gain.clamp_min(1e-12)
+            delta = torch.where(better[:, None, None, None], cand_delta, delta)
+            loss = torch.where(better, cand_loss, loss)
+            cand = _Linearised(pb, mix, share, sub, delta)
+            state = cand
+            shrink = torch.clamp(1 - (2 * rho - 1) ** 3, min=1 / 3)[:, None, None]
+            lam = torch.where(better[:, None, None], (lam * shrink).clamp_min(1e-7), lam * nu)
+            nu = torch.where(better[:, None, None], torch.full_like(nu, 2.0), nu * 2.0)
+    return delta
