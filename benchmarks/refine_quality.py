@@ -52,7 +52,8 @@ FIGURES = [("holds", "holds", "{:d}"), ("penetration_mm", "hand pen mm", "{:.1f}
            ("max_vertex_speed_m_s", "max speed m/s", "{:.2f}"),
            ("duration_s", "motion s", "{:.2f}"), ("seconds", "generate s", "{:.2f}")]
 STAGES = ["cpu_s", "cpu_refine_grasps", "cpu_settle_fingers", "cpu_refine_motions",
-          "cpu_plant_feet", "gnet_s", "rollout_s", "mnet_refine_s", "foot_planting_s", "motions_s"]
+          "cpu_plant_feet", "gnet_s", "rollout_s", "mnet_refine_s", "foot_planting_s",
+          "look_at_s", "motions_s"]
 #: The refinements, timed in CPU seconds (``time.process_time``: robust to a busy machine):
 #: (module, function) as generate() calls them.
 CPU_STAGES = [("goalgrasp.goal_grasp", "refine_grasps"), ("goalgrasp.goal_grasp", "settle_fingers"),

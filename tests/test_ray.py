@@ -118,7 +118,7 @@ def test_a_killed_worker_has_its_scene_made_again_once(cluster, deadline, local_
 
 
 TIMINGS = {"metrics_s", "seconds_per_motion", "gnet_s", "rollout_s", "mnet_refine_s",
-           "foot_planting_s", "motions_s"}
+           "foot_planting_s", "look_at_s", "motions_s"}
 
 
 def test_evaluate_on_ray_measures_what_the_local_run_measures(cluster, deadline, tmp_path):

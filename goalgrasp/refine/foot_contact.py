@@ -321,7 +321,7 @@ def plant_feet(
                                cap=120, stride=6)
     floor = floor[depends_on(body, floor, legs) & ~torch.isin(floor, ids.to(floor.device))]
     ids = torch.cat([ids, floor.to(ids.device)])
-    grounded = torch.arange(len(ids))
+    grounded = torch.arange(len(ids), device=dev)
     if support is not None and cfg.support > 0:
         near = support_candidates(body, shapes.to(dtype), rot_in, trans_in, support, cap=400,
                                   stride=3)
@@ -353,7 +353,7 @@ def plant_feet(
     problem = PlantProblem(
         body=body, legs=legs, limits=leg_limits, rotations=rot_in, translation=trans_in,
         rest=repeat_rest(rest, frames), angles0=angles0, targets=targets, weights=weights,
-        soles=pos, grounded=grounded.to(dev), valid=valid, free=free,
+        soles=pos, grounded=grounded, valid=valid, free=free,
         support=support if cfg.support > 0 else None, config=cfg,
         poser=PartialPose(body, repeat_rest(rest, frames), flat_r, flat_t, legs))
     if cfg.solver == "lm":

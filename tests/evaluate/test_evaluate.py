@@ -278,7 +278,7 @@ def test_evaluate_end_to_end_resumes_and_refuses_another_config(tmp_path, capsys
     fresh = run_evaluation(EvaluateConfig(out=tmp_path / "again", objects="mug", heights=(0.8,),
                                           grid_max=0, progress=False))["rows"]
     timing = {"seconds_per_motion", "metrics_s", "gnet_s", "rollout_s", "mnet_refine_s",
-              "foot_planting_s", "motions_s", "thumbnail"}
+              "foot_planting_s", "look_at_s", "motions_s", "thumbnail"}
     assert [{k: v for k, v in r.items() if k not in timing} for r in fresh] == [
         {k: v for k, v in r.items() if k not in timing} for r in rows]
     with pytest.raises(ValueError, match="another configuration"):

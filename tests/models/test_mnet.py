@@ -355,9 +355,11 @@ def test_generate_end_to_end(generated, anny_body):
         assert_close(torch.as_tensor(m.rotations[0]), start_r, 1e-6, "first frame = start")
         assert_close(torch.as_tensor(m.translation[0]), start_t, 1e-6, "start position")
         assert abs(float(np.linalg.norm(m.translation[0, :2] - placed.centre[:2])) - 1.0) < 1e-4
-        # The last frame is the goal grasp; foot planting may move its legs only.
+        # The last frame is the goal grasp; foot planting may move its legs only, the head
+        # look-at its neck and head.
         upper = torch.ones(anny_body.num_joints, dtype=torch.bool)
         upper[leg_joint_ids(anny_body)] = False
+        upper[anny_body.roles.ids("neck")] = upper[anny_body.roles.ids("head")] = False
         assert_close(torch.as_tensor(m.rotations[-1])[upper], goals.rotations[i][upper], 1e-5,
                      "goal grasp")
         assert m.meta["sample"] == i and m.meta["mnet_steps"] >= 1
