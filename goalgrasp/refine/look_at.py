@@ -123,8 +123,9 @@ def look_at(
             start_az, start_el = az, el
         # Where the head should point: the input's direction, turned by the weighted and
         # clamped error (measured from the head's current midpoint).
-        x = ((vertical - want_el.abs()) / max(vertical - steep, 1e-6)).clamp(0.0, 1.0)
-        yaw_weight = weight * x * x * (3.0 - 2.0 * x)  # no yaw toward a target right below
+        level = ((vertical - want_el.abs()) / max(vertical - steep, 1e-6)).clamp(0.0, 1.0)
+        # No yaw toward a target right below the head (smoothstep from steep to vertical).
+        yaw_weight = weight * level * level * (3.0 - 2.0 * level)
         yaw = yaw_weight * _wrap(want_az - start_az).clamp(-max_yaw, max_yaw)
         pitch = weight * (want_el - start_el).clamp(-max_pitch, max_pitch)
         aim_az = start_az + _smooth(yaw.reshape(batch, frames), cfg.smooth_frames).flatten()
