@@ -6,7 +6,7 @@
 
 Stages, each batched over the samples: GNet goal grasps for the approach from the start to
 the object (:class:`~goalgrasp.goal_grasp.GoalGraspModel`), their refinement, the MNet
-roll-out from the start pose (:func:`~goalgrasp.rollout.rollout`), its lowest sole kept on the
+roll-out from the start pose (:func:`~goalgrasp.rollout.rollout`), its lowest vertex kept on the
 floor (:func:`~goalgrasp.refine.grounding.ground_motions`), the MNet refinement onto the goal
 grasp (:func:`~goalgrasp.refine.mnet_refine.refine_motions`), foot planting
 (:func:`~goalgrasp.refine.foot_contact.plant_feet`), the head turned toward the object

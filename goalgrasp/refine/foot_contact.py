@@ -327,10 +327,10 @@ def plant_feet(
                                   stride=3)
         near = near[depends_on(body, near, legs)]  # the others do not move with the legs
         ids = torch.cat([ids, near.to(ids.device)])
-    rest = body.rest(shapes, vertex_ids=ids.to(dev))
+    rest = repeat_rest(body.rest(shapes, vertex_ids=ids.to(dev)), frames)  # B * T bodies
     flat_r, flat_t = rot_in.flatten(0, 1), trans_in.flatten(0, 1)
     with torch.no_grad():
-        v0 = body.pose(repeat_rest(rest, frames), flat_r, flat_t).vertices
+        v0 = body.pose(rest, flat_r, flat_t).vertices
         v0 = v0.reshape(batch, frames, -1, 3)
         angles0 = leg_limits.angles(rot_in[:, :, legs])
     targets, weights = [], []
@@ -352,10 +352,10 @@ def plant_feet(
     free[:, 0] = 0.0
     problem = PlantProblem(
         body=body, legs=legs, limits=leg_limits, rotations=rot_in, translation=trans_in,
-        rest=repeat_rest(rest, frames), angles0=angles0, targets=targets, weights=weights,
+        rest=rest, angles0=angles0, targets=targets, weights=weights,
         soles=pos, grounded=grounded, valid=valid, free=free,
         support=support if cfg.support > 0 else None, config=cfg,
-        poser=PartialPose(body, repeat_rest(rest, frames), flat_r, flat_t, legs))
+        poser=PartialPose(body, rest, flat_r, flat_t, legs))
     if cfg.solver == "lm":
         from goalgrasp.refine.foot_lm import plant_levenberg_marquardt
 
@@ -364,7 +364,6 @@ def plant_feet(
         delta = _plant_adam(problem)
     with torch.no_grad():
         _, rot = plant_loss(problem, delta)
-    free = free[..., None, None]
-    keep = free[..., None] > 0                                            # (B, T, 1, 1, 1)
+    keep = (free > 0)[..., None, None, None]                              # (B, T, 1, 1, 1)
     out = torch.where(keep, rot.detach(), rot_in)
     return (out[0] if single else out), translation

@@ -33,7 +33,7 @@ from __future__ import annotations
 import torch
 
 from goalgrasp.refine.foot_contact import PlantProblem, plant_loss
-from goalgrasp.refine.gnet_lm import IRLS_EPS, _rows, skinning_mix
+from goalgrasp.refine.gnet_lm import IRLS_EPS, _rows, nielsen_damping, skinning_mix
 from goalgrasp.refine.partial_pose import subtree_mask
 from goalgrasp.refine.support_term import SUPPORT_MARGIN_M
 
@@ -150,19 +150,19 @@ class _Linearised:
         """(B, T, P) damped Gauss-Newton step and (B,) the loss decrease its model predicts;
         the hinges this step would violate join as residuals and the step is solved again
         (one active-set round)."""
-        batch, frames, p_dim = self.grad.shape
-        diag, grad = self.diag, self.grad
-        for _ in range(2):
+        p_dim = self.grad.shape[-1]
+
+        def damped(diag: torch.Tensor, grad: torch.Tensor) -> torch.Tensor:
             d = torch.diagonal(diag, dim1=-2, dim2=-1) + self.band[0][..., None]
-            damp = torch.diag_embed(lam * d + 1e-9)
-            step = -_band_solve(diag + damp, self.band, grad)
-            if diag is not self.diag:
-                break
-            q, dq, c = self.hinge
-            predicted = q + (dq @ step.reshape(-1, p_dim, 1))[..., 0]          # (N, R)
-            w = c * (predicted < 0).to(q.dtype)
-            diag = self.diag + (dq.transpose(1, 2) @ (w[..., None] * dq)).reshape(diag.shape)
-            grad = self.grad + (dq.transpose(1, 2) @ (w * q)[..., None]).reshape(grad.shape)
+            return -_band_solve(diag + torch.diag_embed(lam * d + 1e-9), self.band, grad)
+
+        step = damped(self.diag, self.grad)
+        q, dq, c = self.hinge
+        predicted = q + (dq @ step.reshape(-1, p_dim, 1))[..., 0]              # (N, R)
+        w = c * (predicted < 0).to(q.dtype)
+        diag = self.diag + (dq.transpose(1, 2) @ (w[..., None] * dq)).reshape(self.diag.shape)
+        grad = self.grad + (dq.transpose(1, 2) @ (w * q)[..., None]).reshape(self.grad.shape)
+        step = damped(diag, grad)
         model = _band_matvec(diag, self.band, step)
         # The model of the loss (a sum of squared residuals): |r + J step|^2.
         gain = -(2 * (grad * step).sum((1, 2)) + (step * model).sum((1, 2)))
@@ -238,13 +238,13 @@ def plant_levenberg_marquardt(problem: PlantProblem, iterations: int = 10,
     mix, share = skinning_mix(body, ids, pb.legs)
     mix = mix[:, :, sub]
     delta = torch.zeros_like(pb.angles0)
-    batch, frames, n_legs = delta.shape[:3]
+    batch = delta.shape[0]
     with torch.no_grad():
         loss = plant_loss(pb, delta)[0]
         state = _Linearised(pb, mix, share, sub, delta)
         lam = torch.full((batch, 1, 1), float(damping), dtype=delta.dtype, device=delta.device)
         nu = torch.full_like(lam, 2.0)
-        for _ in range(iterations):
+        for k in range(iterations):
             step, gain = state.solve(lam)                                      # (B, T, P)
             cand_delta = delta + step.reshape(delta.shape)
             cand_loss = plant_loss(pb, cand_delta)[0]
@@ -252,9 +252,7 @@ def plant_levenberg_marquardt(problem: PlantProblem, iterations: int = 10,
             rho = (loss - cand_loss) / gain.clamp_min(1e-12)
             delta = torch.where(better[:, None, None, None], cand_delta, delta)
             loss = torch.where(better, cand_loss, loss)
-            cand = _Linearised(pb, mix, share, sub, delta)
-            state = cand
-            shrink = torch.clamp(1 - (2 * rho - 1) ** 3, min=1 / 3)[:, None, None]
-            lam = torch.where(better[:, None, None], (lam * shrink).clamp_min(1e-7), lam * nu)
-            nu = torch.where(better[:, None, None], torch.full_like(nu, 2.0), nu * 2.0)
+            if k + 1 < iterations:  # the last step's state would not be read
+                state = _Linearised(pb, mix, share, sub, delta)
+            lam, nu = nielsen_damping(lam, nu, better[:, None, None], rho[:, None, None])
     return delta

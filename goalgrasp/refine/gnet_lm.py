@@ -51,8 +51,8 @@ from goalgrasp.refine.support_term import SUPPORT_MARGIN_M
 from goalgrasp.rotation_maps import rotvec_to_rotmat
 from goalgrasp.rotations import rotmat_to_6d
 
-__all__ = ["GNetProblem", "active_joints", "levenberg_marquardt", "skinning_mix",
-           "vertex_jacobian"]
+__all__ = ["GNetProblem", "active_joints", "levenberg_marquardt", "nielsen_damping",
+           "skinning_mix", "vertex_jacobian"]
 
 #: Floor of |e| in the reweighting of the L1 terms (m for lengths; unitless for the head).
 #: Below it the model is c e^2 / eps: a smaller floor makes the nearly met terms so stiff that
@@ -331,9 +331,17 @@ def levenberg_marquardt(problem: GNetProblem, rotations: torch.Tensor,
         state.chained = torch.where(keep, cand.chained, state.chained)
         state.hinge = tuple(torch.where(better.reshape(-1, *[1] * (a.dim() - 1)), a, b)
                             for a, b in zip(cand.hinge, state.hinge, strict=True))
-        # Nielsen's update: shrink lambda by how well the model predicted the decrease, grow
-        # it faster after each refusal in a row.
-        shrink = torch.clamp(1 - (2 * rho - 1) ** 3, min=1 / 3)[:, None]
-        lam = torch.where(better[:, None], (lam * shrink).clamp_min(1e-7), lam * nu)
-        nu = torch.where(better[:, None], torch.full_like(nu, 2.0), nu * 2.0)
+        lam, nu = nielsen_damping(lam, nu, better[:, None], rho[:, None])
     return rot, trans
+
+
+def nielsen_damping(lam: torch.Tensor, nu: torch.Tensor, better: torch.Tensor,
+                    rho: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Nielsen's update of the damping ``lam`` and its growth factor ``nu`` after a step:
+    where the step was kept (``better``), ``lam`` shrinks by how well the model predicted the
+    decrease (``rho``: actual over predicted, at most 3x); where it was refused, ``lam`` grows
+    2x, 4x, 8x ... with each refusal in a row. All four broadcast together."""
+    shrink = torch.clamp(1 - (2 * rho - 1) ** 3, min=1 / 3)
+    lam = torch.where(better, (lam * shrink).clamp_min(1e-7), lam * nu)
+    nu = torch.where(better, torch.full_like(nu, 2.0), nu * 2.0)
+    return lam, nu

@@ -39,7 +39,7 @@ import torch
 from goalgrasp._checks import check_shape
 from goalgrasp.body import BodyModel
 from goalgrasp.features import repeat_rest
-from goalgrasp.refine.smoothing import gaussian_smooth
+from goalgrasp.refine.smoothing import gaussian_smooth, smoothstep
 from goalgrasp.rotation_maps import rotmat_to_rotvec, rotvec_to_rotmat
 
 __all__ = ["LookAtConfig", "look_at"]
@@ -110,13 +110,14 @@ def look_at(
     rest = repeat_rest(body.rest(shape.to(dev, dtype), body.regions.head_pair.to(dev)), frames)
     t = torch.arange(frames, device=dev, dtype=dtype)
     x = (t / max(cfg.onset_s * cfg.fps, 1e-6)).clamp(max=1.0)
-    weight = (cfg.share * x * x * (3.0 - 2.0 * x)).repeat(batch)  # (B*T,)
+    weight = (cfg.share * smoothstep(x)).repeat(batch)  # (B*T,)
     max_yaw, max_pitch = math.radians(cfg.max_yaw_deg), math.radians(cfg.max_pitch_deg)
     steep, vertical = math.radians(cfg.steep_deg), math.radians(cfg.vertical_deg)
     flat = rot.flatten(0, 1)
     start_az = start_el = None
     for _ in range(max(1, cfg.passes)):
-        head = body.pose(rest, flat, trans).vertices  # (N, 2, 3): back, front
+        out = body.pose(rest, flat, trans)
+        head = out.vertices  # (N, 2, 3): back, front
         az, el = _angles(head[:, 1] - head[:, 0])
         want_az, want_el = _angles(goal - head.mean(1))
         if start_az is None:
@@ -124,18 +125,21 @@ def look_at(
         # Where the head should point: the input's direction, turned by the weighted and
         # clamped error (measured from the head's current midpoint).
         level = ((vertical - want_el.abs()) / max(vertical - steep, 1e-6)).clamp(0.0, 1.0)
-        # No yaw toward a target right below the head (smoothstep from steep to vertical).
-        yaw_weight = weight * level * level * (3.0 - 2.0 * level)
+        yaw_weight = weight * smoothstep(level)  # no yaw toward a target right below
         yaw = yaw_weight * _wrap(want_az - start_az).clamp(-max_yaw, max_yaw)
         pitch = weight * (want_el - start_el).clamp(-max_pitch, max_pitch)
         aim_az = start_az + _smooth(yaw.reshape(batch, frames), cfg.smooth_frames).flatten()
         aim_el = start_el + _smooth(pitch.reshape(batch, frames), cfg.smooth_frames).flatten()
         turn = _turn(az, el, aim_az, aim_el)  # (N, 3, 3) world rotation
-        part = rotvec_to_rotmat(rotmat_to_rotvec(turn) / len(chain))
-        chained = _chained(flat, parents, [parents[j] for j in chain])
+        # Each joint's share minus the identity: a frame that does not turn stays exact.
+        part = rotvec_to_rotmat(rotmat_to_rotvec(turn) / len(chain)) - torch.eye(
+            3, dtype=dtype, device=dev)
+        chained = out.global_rotations  # F A; F itself is what the local rotations chain
+        if rest.orientations is not None:
+            chained = chained @ rest.orientations.transpose(-1, -2)
         for j in chain:
-            f_p = chained[parents[j]]
-            flat[:, j] = f_p.transpose(-1, -2) @ part @ f_p @ flat[:, j]
+            f_p = chained[:, parents[j]]
+            flat[:, j] = flat[:, j] + f_p.transpose(-1, -2) @ part @ f_p @ flat[:, j]
     return flat.reshape(rot.shape)
 
 
@@ -172,20 +176,3 @@ def _turn(az: torch.Tensor, el: torch.Tensor, aim_az: torch.Tensor, aim_el: torc
     # (`across` points left of the look direction; +z is up).
     pitch = rotvec_to_rotmat(across * -(aim_el - el)[:, None])
     return pitch @ yaw
-
-
-def _chained(rotations: torch.Tensor, parents: list[int], wanted: list[int]
-             ) -> dict[int, torch.Tensor]:
-    """Chained (world) rotations ``F`` (N, 3, 3) of the ``wanted`` joints and their
-    ancestors, from (N, J, 3, 3) local rotations."""
-    out: dict[int, torch.Tensor] = {}
-
-    def get(j: int) -> torch.Tensor:
-        if j not in out:
-            p = parents[j]
-            out[j] = rotations[:, j] if p < 0 else get(p) @ rotations[:, j]
-        return out[j]
-
-    for j in wanted:
-        get(j)
-    return out

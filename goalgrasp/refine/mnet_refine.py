@@ -48,6 +48,7 @@ from goalgrasp.features import repeat_rest
 from goalgrasp.refine.convergence import Convergence
 from goalgrasp.refine.foot_contact import leg_joint_ids
 from goalgrasp.refine.partial_pose import depends_on
+from goalgrasp.refine.smoothing import smoothstep
 from goalgrasp.refine.support_term import (
     SupportDistance,
     first_entry,
@@ -144,10 +145,6 @@ def slerp_rotations(r0: torch.Tensor, r1: torch.Tensor, weight: torch.Tensor) ->
     return r0 @ rotvec_to_rotmat(weight[..., None] * delta)
 
 
-def _smoothstep(x: torch.Tensor) -> torch.Tensor:
-    return x * x * (3.0 - 2.0 * x)
-
-
 def refine_motions(
     body: BodyModel,
     rotations: torch.Tensor,
@@ -221,7 +218,7 @@ def refine_motions(
     # MNet's frames after t0, one to one (held at its last frame), blended into the goal.
     src = torch.minimum(t0[:, None] + k.long(), (lengths - 1)[:, None])
     retimed, t_ret = rot[rows[:, None], src], trans[rows[:, None], src]
-    blend = _smoothstep(frac)
+    blend = smoothstep(frac)
     target_r = slerp_rotations(retimed, goal_r[:, None].expand_as(retimed),
                                blend[..., None].expand(-1, -1, joints))
     target_t = t_ret * (1 - blend[..., None]) + goal_t[:, None] * blend[..., None]

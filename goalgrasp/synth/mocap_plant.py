@@ -38,6 +38,8 @@ import numpy as np
 import torch
 from scipy.ndimage import minimum_filter1d
 
+from goalgrasp.refine.smoothing import smoothstep
+
 __all__ = [
     "unit",
     "frame",
@@ -209,18 +211,13 @@ def fill_offsets(values: torch.Tensor, known: np.ndarray, through_zero: bool = F
             continue
         u = torch.arange(1, b - a + 2, dtype=values.dtype) / (b - a + 2)
         if through_zero:
-            w_before, w_after = 1.0 - _smoothstep(2.0 * u), _smoothstep(2.0 * u - 1.0)
+            w_before, w_after = 1.0 - smoothstep(2.0 * u), smoothstep(2.0 * u - 1.0)
         else:
-            w_before, w_after = 1.0 - _smoothstep(u), _smoothstep(u)
+            w_before, w_after = 1.0 - smoothstep(u), smoothstep(u)
         shape = (-1, *([1] * (values.dim() - 1)))
         out[a:b + 1] = values[a - 1] * w_before.reshape(shape) + values[b + 1] * w_after.reshape(
             shape)
     return out
-
-
-def _smoothstep(u: torch.Tensor) -> torch.Tensor:
-    u = u.clamp(0.0, 1.0)
-    return u * u * (3.0 - 2.0 * u)
 
 
 def stance_ankles(yaw: torch.Tensor, pitch: torch.Tensor, clip_ankle: torch.Tensor,
