@@ -32,9 +32,15 @@ from __future__ import annotations
 
 import torch
 
+from goalgrasp.refine.banded import band_matvec, band_solve
 from goalgrasp.refine.foot_contact import PlantProblem, plant_loss
-from goalgrasp.refine.gnet_lm import IRLS_EPS, _rows, nielsen_damping, skinning_mix
-from goalgrasp.refine.partial_pose import subtree_mask
+from goalgrasp.refine.gnet_lm import (
+    IRLS_EPS,
+    _rows,
+    nielsen_damping,
+    skinning_influence,
+    skinning_levers,
+)
 from goalgrasp.refine.support_term import SUPPORT_MARGIN_M
 
 __all__ = ["plant_levenberg_marquardt"]
@@ -42,11 +48,12 @@ __all__ = ["plant_levenberg_marquardt"]
 
 class _Linearised:
     """Gradient (B, T, P) and the block-banded Gauss-Newton matrix of :func:`plant_loss` at
-    one ``delta``: ``diag`` (B, T, P, P) blocks plus the accelerations' scalar couplings
-    ``band`` = (c0 (B, T), c1 (B, T-1), c2 (B, T-2)) times the identity, P = 3 L."""
+    one ``delta`` (:mod:`goalgrasp.refine.banded`): ``diag`` (B, T, P, P) blocks and below them
+    the accelerations' couplings ``low1`` (B, T-1, P, P) and ``low2`` (B, T-2, P, P), scalars
+    times the identity; P = 3 L."""
 
-    def __init__(self, pb: PlantProblem, mix: torch.Tensor, share: torch.Tensor,
-                 sub: torch.Tensor, delta: torch.Tensor) -> None:
+    def __init__(self, pb: PlantProblem, influence: torch.Tensor, share: torch.Tensor,
+                 delta: torch.Tensor) -> None:
         cfg = pb.config
         batch, frames, n_legs = delta.shape[:3]
         n = batch * frames
@@ -59,15 +66,9 @@ class _Linearised:
             verts, glob, joints = pb.poser.pose(flat)                        # (N, V, 3) ...
         rest = pb.rest
         chained = glob if rest.orientations is None else glob @ rest.orientations.transpose(-1, -2)
-        # Vertex Jacobian w.r.t. the world-frame increments of the leg joints (N, V, A, 3, 3).
-        rest_j = rest.joints.expand(n, -1, -1)
-        g_sub, p_sub = glob[:, sub], joints[:, sub]
-        x = rest.vertices.expand(n, -1, -1)
-        # Each subtree joint's transform applied to each vertex: (N, V, S, 3).
-        moved = (torch.einsum("nsij,nvj->nvsi", g_sub, x)
-                 + (p_sub - (g_sub @ rest_j[:, sub, :, None])[..., 0])[:, None])
-        u = torch.einsum("vas,nvsi->nvai", mix, moved)                      # (N, V, A, 3)
-        lever = u - share[None, :, :, None] * joints[:, None, pb.legs]
+        # Vertex levers of the world-frame increments of the leg joints (N, V, A, 3).
+        lever = skinning_levers(glob, joints, rest.joints, rest.vertices,
+                                pb.body.skin_indices[rest.vertex_ids], influence, share, pb.legs)
         # Angle rates (parent frame, from_angles' own) turned into the world frame.
         rates = pb.limits.angle_rates(angles).flatten(0, 1)                 # (N, A, 3, 3k)
         parents = pb.body.parents_tensor.to(delta.device)[pb.legs]
@@ -137,12 +138,12 @@ class _Linearised:
         c1[:, :span] += m ** 2 * coef[0] * coef[1] * f0 * f1
         c1[:, 1:] += m ** 2 * coef[1] * coef[2] * f1 * f2
         c2 += m ** 2 * coef[0] * coef[2] * f0 * f2
-        blocks = blocks.reshape(batch, frames, p_dim, p_dim)
+        blocks = blocks.reshape(batch, frames, p_dim, p_dim) + c0[..., None, None] * eye
         # Held frames: an identity block and no gradient, so their step is 0.
         held = (free == 0)[..., None, None]
         self.diag = torch.where(held, eye, blocks)
         self.grad = torch.where(held[..., 0], torch.zeros_like(grad), grad)
-        self.band = (c0, c1, c2)
+        self.low1, self.low2 = c1[..., None, None] * eye, c2[..., None, None] * eye
         q, dq, c = (torch.cat(x, 1) for x in zip(*hinges, strict=True))
         self.hinge = (q, dq * free.reshape(n, 1, 1), c)
 
@@ -153,8 +154,9 @@ class _Linearised:
         p_dim = self.grad.shape[-1]
 
         def damped(diag: torch.Tensor, grad: torch.Tensor) -> torch.Tensor:
-            d = torch.diagonal(diag, dim1=-2, dim2=-1) + self.band[0][..., None]
-            return -_band_solve(diag + torch.diag_embed(lam * d + 1e-9), self.band, grad)
+            d = torch.diagonal(diag, dim1=-2, dim2=-1)
+            return -band_solve(diag + torch.diag_embed(lam * d + 1e-9), self.low1, self.low2,
+                               grad)
 
         step = damped(self.diag, self.grad)
         q, dq, c = self.hinge
@@ -163,67 +165,10 @@ class _Linearised:
         diag = self.diag + (dq.transpose(1, 2) @ (w[..., None] * dq)).reshape(self.diag.shape)
         grad = self.grad + (dq.transpose(1, 2) @ (w * q)[..., None]).reshape(self.grad.shape)
         step = damped(diag, grad)
-        model = _band_matvec(diag, self.band, step)
+        model = band_matvec(diag, self.low1, self.low2, step)
         # The model of the loss (a sum of squared residuals): |r + J step|^2.
         gain = -(2 * (grad * step).sum((1, 2)) + (step * model).sum((1, 2)))
         return step, gain
-
-
-def _band_matvec(diag: torch.Tensor, band: tuple[torch.Tensor, ...], x: torch.Tensor
-                 ) -> torch.Tensor:
-    """(B, T, P) product of the block-banded matrix (``diag`` blocks plus ``band`` scalar
-    couplings times the identity) with x (B, T, P)."""
-    c0, c1, c2 = band
-    y = (diag @ x[..., None])[..., 0] + c0[..., None] * x
-    y[:, :-1] += c1[..., None] * x[:, 1:]
-    y[:, 1:] += c1[..., None] * x[:, :-1]
-    y[:, :-2] += c2[..., None] * x[:, 2:]
-    y[:, 2:] += c2[..., None] * x[:, :-2]
-    return y
-
-
-def _band_solve(diag: torch.Tensor, band: tuple[torch.Tensor, ...], rhs: torch.Tensor
-                ) -> torch.Tensor:
-    """Solve the symmetric positive definite block-banded system (bandwidth 2 blocks) for
-    (B, T, P) right-hand sides by block Cholesky, frame by frame."""
-    c0, c1, c2 = band
-    batch, frames, p_dim = rhs.shape
-    eye = torch.eye(p_dim, dtype=rhs.dtype, device=rhs.device)
-    inv = [None] * frames                     # L_tt^-1
-    sub1 = [None] * frames                    # L_t,t-1
-    sub2 = [None] * frames                    # L_t,t-2
-    for t in range(frames):
-        s = diag[:, t] + c0[:, t, None, None] * eye
-        if t >= 1:
-            s = s - sub1[t] @ sub1[t].transpose(-1, -2)
-        if t >= 2:
-            s = s - sub2[t] @ sub2[t].transpose(-1, -2)
-        low = torch.linalg.cholesky(s)
-        inv[t] = torch.linalg.solve_triangular(low, eye.expand(batch, -1, -1), upper=False)
-        if t + 1 < frames:
-            e1 = c1[:, t, None, None] * eye
-            if t >= 1:  # L_t+1,t-1 (set at t-1) times L_t,t-1^T
-                e1 = e1 - sub2[t + 1] @ sub1[t].transpose(-1, -2)
-            sub1[t + 1] = e1 @ inv[t].transpose(-1, -2)
-        if t + 2 < frames:
-            sub2[t + 2] = c2[:, t, None, None] * inv[t].transpose(-1, -2)
-    y = [None] * frames
-    for t in range(frames):
-        b = rhs[:, t, :, None]
-        if t >= 1:
-            b = b - sub1[t] @ y[t - 1]
-        if t >= 2:
-            b = b - sub2[t] @ y[t - 2]
-        y[t] = inv[t] @ b
-    x = [None] * frames
-    for t in reversed(range(frames)):
-        b = y[t]
-        if t + 1 < frames:
-            b = b - sub1[t + 1].transpose(-1, -2) @ x[t + 1]
-        if t + 2 < frames:
-            b = b - sub2[t + 2].transpose(-1, -2) @ x[t + 2]
-        x[t] = inv[t].transpose(-1, -2) @ b
-    return torch.stack(x, 1)[..., 0]
 
 
 def plant_levenberg_marquardt(problem: PlantProblem, iterations: int = 10,
@@ -234,14 +179,12 @@ def plant_levenberg_marquardt(problem: PlantProblem, iterations: int = 10,
     pb = problem
     body = pb.body
     ids = pb.rest.vertex_ids
-    sub = torch.nonzero(subtree_mask(body, pb.legs)).reshape(-1).to(pb.legs.device)
-    mix, share = skinning_mix(body, ids, pb.legs)
-    mix = mix[:, :, sub]
+    influence, share = skinning_influence(body, ids, pb.legs)
     delta = torch.zeros_like(pb.angles0)
     batch = delta.shape[0]
     with torch.no_grad():
         loss = plant_loss(pb, delta)[0]
-        state = _Linearised(pb, mix, share, sub, delta)
+        state = _Linearised(pb, influence, share, delta)
         lam = torch.full((batch, 1, 1), float(damping), dtype=delta.dtype, device=delta.device)
         nu = torch.full_like(lam, 2.0)
         for k in range(iterations):
@@ -253,6 +196,6 @@ def plant_levenberg_marquardt(problem: PlantProblem, iterations: int = 10,
             delta = torch.where(better[:, None, None, None], cand_delta, delta)
             loss = torch.where(better, cand_loss, loss)
             if k + 1 < iterations:  # the last step's state would not be read
-                state = _Linearised(pb, mix, share, sub, delta)
+                state = _Linearised(pb, influence, share, delta)
             lam, nu = nielsen_damping(lam, nu, better[:, None, None], rho[:, None, None])
     return delta

@@ -51,8 +51,8 @@ from goalgrasp.refine.support_term import SUPPORT_MARGIN_M
 from goalgrasp.rotation_maps import rotvec_to_rotmat
 from goalgrasp.rotations import rotmat_to_6d
 
-__all__ = ["GNetProblem", "active_joints", "levenberg_marquardt", "nielsen_damping",
-           "skinning_mix", "vertex_jacobian"]
+__all__ = ["GNetProblem", "active_joints", "lever_jacobian", "levenberg_marquardt",
+           "nielsen_damping", "skinning_levers", "skinning_influence", "vertex_jacobian"]
 
 #: Floor of |e| in the reweighting of the L1 terms (m for lengths; unitless for the head).
 #: Below it the model is c e^2 / eps: a smaller floor makes the nearly met terms so stiff that
@@ -135,50 +135,76 @@ def _rows(fn: Callable[[torch.Tensor], torch.Tensor], points: torch.Tensor
     return out.detach(), torch.stack(grads, -2)
 
 
-def skinning_mix(body: BodyModel, vertex_ids: torch.Tensor, active: torch.Tensor
-                 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """For the vertices ``vertex_ids`` (V,) and joints ``active`` (A,): (V, A, J) the skinning
-    weight of each vertex on each joint at or below each active joint, and (V, A) its sum."""
-    weights = body.skin_weights[vertex_ids]
-    dense = weights.new_zeros(len(vertex_ids), body.num_joints).scatter_add_(
-        1, body.skin_indices[vertex_ids], weights)                            # (V, J)
-    below = _descendants(list(body.parents)).to(dense.device)[active].to(dense.dtype)  # (A, J)
-    mix = dense[:, None, :] * below[None]
-    return mix, mix.sum(-1)
+def skinning_influence(body: BodyModel, vertex_ids: torch.Tensor, active: torch.Tensor
+                       ) -> tuple[torch.Tensor, torch.Tensor]:
+    """For the vertices ``vertex_ids`` (V,) and joints ``active`` (A,): (V, A, K) each vertex's
+    skinning weight on its k-th influence (``body.skin_indices``) where that joint is at or
+    below the active joint (else 0), and (V, A) their sums."""
+    weights = body.skin_weights[vertex_ids]                                   # (V, K)
+    below = _descendants(list(body.parents)).to(weights.device)[active]       # (A, J)
+    influence = below[:, body.skin_indices[vertex_ids]].permute(1, 0, 2) * weights[:, None]
+    return influence, influence.sum(-1)
+
+
+def skinning_levers(glob: torch.Tensor, joints: torch.Tensor, rest_joints: torch.Tensor,
+                    rest_vertices: torch.Tensor, indices: torch.Tensor, influence: torch.Tensor,
+                    share: torch.Tensor, active: torch.Tensor) -> torch.Tensor:
+    """(N, V, A, 3) levers ``u_va - s_va p_a`` of posed vertices (module docstring): turning
+    joint a's world frame by a small ``delta_a`` about the joint moves vertex v by
+    ``delta_a x lever_va``.
+
+    Args:
+        glob: (N, J, 3, 3) the skinning (global) rotations and joints: (N, J, 3) the joint
+            positions of N poses, meters.
+        rest_joints: (N or 1, J, 3) and rest_vertices: (N or 1, V, 3) their rest state.
+        indices: (V, K) the vertices' skinning joints; influence, share: (V, A, K), (V, A)
+            from :func:`skinning_influence`; active: (A,) the joints.
+    """
+    n = glob.shape[0]
+    g = glob[:, indices]                                                     # (N, V, K, 3, 3)
+    r = rest_joints.expand(n, -1, -1)[:, indices]                            # (N, V, K, 3)
+    x = rest_vertices.expand(n, -1, -1)[:, :, None]                          # (N, V, 1, 3)
+    # Each influence's transform applied to its vertex: G_j (x - r_j) + p_j.
+    moved = (g @ (x - r)[..., None])[..., 0] + joints[:, indices]            # (N, V, K, 3)
+    u = torch.einsum("vak,nvkc->nvac", influence, moved)
+    return u - share[None, :, :, None] * joints[:, None, active]
 
 
 def vertex_jacobian(body: BodyModel, rest: RestState, rotations: torch.Tensor,
-                    translation: torch.Tensor, active: torch.Tensor, mix: torch.Tensor,
+                    translation: torch.Tensor, active: torch.Tensor, influence: torch.Tensor,
                     share: torch.Tensor):
     """The posed vertices of ``rest`` (:class:`~goalgrasp.body.base.BodyOutput`, no gradient)
     and their Jacobian (B, V, 3, 3 A + 3) with respect to the world-frame rotation increments
     of the joints ``active`` (A,) (about each joint, module docstring) and the root
-    translation; ``mix``, ``share`` from :func:`skinning_mix`."""
+    translation; ``influence``, ``share`` from :func:`skinning_influence`."""
     with torch.no_grad():
         out = body.pose(rest, rotations, translation)
-    verts, joints, glob = out.vertices, out.joints, out.global_rotations
-    batch, n_verts = verts.shape[:2]
-    rest_j = rest.joints.expand(batch, -1, -1)
-    shift = joints - (glob @ rest_j[..., None])[..., 0]
-    transforms = torch.cat([glob.flatten(-2), shift], -1)                     # (B, J, 12)
-    blend = torch.einsum("vaj,bjk->bvak", mix, transforms)                   # (B, V, A, 12)
-    x = rest.vertices.expand(batch, -1, -1)
-    u = (blend[..., :9].unflatten(-1, (3, 3)) * x[:, :, None, None, :]).sum(-1) + blend[..., 9:]
-    lever = u - share[None, :, :, None] * joints[:, None, active]               # (B, V, A, 3)
-    jv = (-_skew(lever)).permute(0, 1, 3, 2, 4).reshape(batch, n_verts, 3, 3 * len(active))
-    eye = torch.eye(3, dtype=verts.dtype, device=verts.device).expand(batch, n_verts, 3, 3)
-    return out, torch.cat([jv, eye], -1)
+    ids = rest.vertex_ids
+    indices = body.skin_indices if ids is None else body.skin_indices[ids]
+    lever = skinning_levers(out.global_rotations, out.joints, rest.joints, rest.vertices,
+                            indices, influence, share, active)
+    return out, lever_jacobian(lever)
+
+
+def lever_jacobian(lever: torch.Tensor) -> torch.Tensor:
+    """(..., V, 3, 3 A + 3) Jacobian of the vertices with levers (..., V, A, 3)
+    (:func:`skinning_levers`) with respect to the A world-frame increments and the root
+    translation (the last 3 columns)."""
+    *lead, n_verts, n_act, _ = lever.shape
+    jv = (-_skew(lever)).transpose(-2, -3).reshape(*lead, n_verts, 3, 3 * n_act)
+    eye = torch.eye(3, dtype=lever.dtype, device=lever.device).expand(*lead, n_verts, 3, 3)
+    return torch.cat([jv, eye], -1)
 
 
 class _Linearised:
     """Loss (B,), residuals (B, R) and their Jacobian (B, R, P) at one state."""
 
-    def __init__(self, problem: GNetProblem, active: torch.Tensor, mix: torch.Tensor,
+    def __init__(self, problem: GNetProblem, active: torch.Tensor, influence: torch.Tensor,
                  share: torch.Tensor, rotations: torch.Tensor, translation: torch.Tensor
                  ) -> None:
         pb = problem
         body, rest = pb.body, pb.rest
-        out, jv = vertex_jacobian(body, rest, rotations, translation, active, mix, share)
+        out, jv = vertex_jacobian(body, rest, rotations, translation, active, influence, share)
         verts, glob = out.vertices, out.global_rotations
         batch, n_verts = verts.shape[:2]
         n_act = len(active)
@@ -302,10 +328,10 @@ def levenberg_marquardt(problem: GNetProblem, rotations: torch.Tensor,
     body, rest = problem.body, problem.rest
     ids = rest.vertex_ids
     active = active_joints(body, ids)
-    mix, share = skinning_mix(body, ids, active)
+    influence, share = skinning_influence(body, ids, active)
     rot, trans = rotations.detach().clone(), translation.detach().clone()
     batch, n_act = rot.shape[0], len(active)
-    state = _Linearised(problem, active, mix, share, rot, trans)
+    state = _Linearised(problem, active, influence, share, rot, trans)
     lam = torch.full((batch, 1), float(damping), dtype=rot.dtype, device=rot.device)
     nu = torch.full_like(lam, 2.0)
     eye = torch.eye(3 * n_act + 3, dtype=rot.dtype, device=rot.device)
@@ -319,7 +345,7 @@ def levenberg_marquardt(problem: GNetProblem, rotations: torch.Tensor,
         cand_rot = rot.clone()
         cand_rot[:, active] = rotvec_to_rotmat(local) @ rot[:, active]
         cand_trans = trans + step[:, -3:]
-        cand = _Linearised(problem, active, mix, share, cand_rot, cand_trans)
+        cand = _Linearised(problem, active, influence, share, cand_rot, cand_trans)
         better = cand.loss < state.loss                                       # (B,)
         rho = (state.loss - cand.loss) / gain.clamp_min(1e-12)
         keep = better[:, None, None, None]

@@ -8,8 +8,9 @@ touched keeps touching: its closest vertex stays within ``contact`` of the surfa
 the body and the arm are untouched. Only the hand vertices near the object (within
 ``near``, measured once) enter the optimisation, which keeps it cheap, and after the first
 steps their nearest triangles are mostly walked to from the last ones rather than searched for
-(:meth:`~goalgrasp.objects.ObjectSurface.nearest_faces`). With a support, those vertices are
-also kept out of it (past the refinements' 3 mm margin).
+(:meth:`~goalgrasp.objects.ObjectSurface.nearest_faces`). With a support, those vertices and
+the hand vertices within ``near`` of the support are also kept out of it (past the
+refinements' 3 mm margin).
 """
 
 from __future__ import annotations
@@ -95,7 +96,13 @@ def settle_fingers(
     fingers = [torch.tensor([column[int(v)] for v in ids.tolist() if int(v) in column],
                             device=device) for ids in regions.right_fingers.values()]
     touching = torch.stack([sd0[:, f].min(1).values < cfg.touch for f in fingers], 1)
-    cols = torch.nonzero(near.any(0)).reshape(-1)                   # columns near in any grasp
+    # Columns near the object in any grasp, and those near the support (a fingertip curled
+    # under onto a table is not near the object, but must come out of the table too).
+    take = near.any(0)
+    if support is not None and cfg.support > 0:
+        with torch.no_grad():
+            take = take | (support(v0) < cfg.near).any(0)
+    cols = torch.nonzero(take).reshape(-1)
     sub = body.rest(shape.to(dtype), hand_ids[cols])
 
     limits = joint_limits(body)

@@ -21,8 +21,10 @@ Per motion (all motions of a batch are optimised together, each independently):
    sped up, which would make the feet skate), and, so that the motion ends on the goal pose
    without a jump, it is blended into the goal grasp with the weight ``smoothstep(k / n)``
    (1 at the last frame).
-5. **Optimisation** of the 6D pose and the translation of frames 1..n-1 (frame n *is* the goal
-   grasp) with Adam: **path** (mean distance of the hand vertices to their path points),
+5. **Optimisation** of the pose and the translation of frames 1..n-1 (frame n *is* the goal
+   grasp), by Levenberg-Marquardt (:mod:`goalgrasp.refine.mnet_lm`, the default) or Adam on
+   the free 6D values (``solver="adam"``), of one loss (:mod:`goalgrasp.refine.mnet_problem`):
+   **path** (mean distance of the hand vertices to their path points),
    **pose** coupling (squared 6D distance to the body targets; the right hand more loosely),
    **translation** coupling, **ground** (the lowest sole vertex at the target's height) and
    **smooth** (squared second differences of the 6D pose and translation over
@@ -47,13 +49,14 @@ from goalgrasp.body import BodyModel
 from goalgrasp.features import repeat_rest
 from goalgrasp.refine.convergence import Convergence
 from goalgrasp.refine.foot_contact import leg_joint_ids
+from goalgrasp.refine.mnet_lm import mnet_levenberg_marquardt
+from goalgrasp.refine.mnet_problem import MNetProblem, mnet_loss, mnet_terms
 from goalgrasp.refine.partial_pose import depends_on
 from goalgrasp.refine.smoothing import smoothstep
 from goalgrasp.refine.support_term import (
     SupportDistance,
     first_entry,
     support_candidates,
-    support_penalty,
 )
 from goalgrasp.rotation_maps import rotmat_to_rotvec, rotvec_to_rotmat
 from goalgrasp.rotations import rot6d_to_rotmat, rotmat_to_6d
@@ -80,8 +83,16 @@ class MNetRefineConfig:
     push instead)."""
     max_path_frames: int = 45
     """Cap on the refined frames (a hand that is still far away goes faster)."""
+    solver: str = "lm"
+    """``"lm"`` (Levenberg-Marquardt, :mod:`goalgrasp.refine.mnet_lm`: ``lm_iterations``
+    damped Gauss-Newton steps; the default) or ``"adam"`` (``iterations`` steps of Adam at
+    ``lr`` on the same loss)."""
+    lm_iterations: int = 8
+    """Levenberg-Marquardt steps (``solver="lm"``)."""
+    lm_damping: float = 1e-3
+    """First Levenberg-Marquardt lambda (relative to the diagonal of J^T J)."""
     iterations: int = 150
-    """Adam steps (at most)."""
+    """Adam steps (at most; ``solver="adam"``)."""
     tolerance: float = 0.01
     """Stop early once the mean loss of a window of ``window`` steps falls by less than this
     share of the previous window's (:class:`~goalgrasp.refine.convergence.Convergence`; 0: run
@@ -108,6 +119,16 @@ class MNetRefineConfig:
     """Weight of the summed depth of body vertices inside the support, per meter (0: off;
     lower than the GNet refinement's: at 20 an arm pushed out of a table jumped between frames,
     up to 12 m/s, on 2 of 16 test motions)."""
+
+    def __post_init__(self) -> None:
+        if self.solver not in ("adam", "lm"):
+            raise ValueError(f"solver must be 'lm' or 'adam', got {self.solver!r}.")
+        for name in ("iterations", "lm_iterations", "window"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be a positive int, got {value!r}.")
+        if not self.lm_damping > 0:
+            raise ValueError(f"lm_damping must be > 0, got {self.lm_damping!r}; pass 1e-3, say.")
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -136,6 +157,23 @@ class MNetRefineResult:
     speed: torch.Tensor
     path_error_before: torch.Tensor
     path_error_after: torch.Tensor
+
+
+def _refine_adam(pb: MNetProblem, cfg: MNetRefineConfig) -> tuple[torch.Tensor, torch.Tensor]:
+    """(B, K, J, 3, 3) rotations and (B, K, 3) roots after ``cfg.iterations`` Adam steps on
+    the free 6D poses and roots, from the targets."""
+    x6 = pb.target6.clone().requires_grad_(True)
+    xt = pb.target_t.clone().requires_grad_(True)
+    opt = torch.optim.Adam([x6, xt], lr=cfg.lr)
+    stop = Convergence(cfg.window, cfg.tolerance, min_iterations=2 * cfg.window)
+    for _ in range(cfg.iterations):
+        loss = mnet_loss(pb, mnet_terms(pb, x6, xt)).sum()
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        if stop.update(loss):
+            break
+    return rot6d_to_rotmat(x6).detach(), xt.detach()
 
 
 def slerp_rotations(r0: torch.Tensor, r1: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
@@ -242,54 +280,26 @@ def refine_motions(
     target_sole = target_sole.reshape(batch, n_max)
     weights = torch.full((joints,), cfg.pose, dtype=dtype, device=dev)
     weights[body.roles.ids("hand", "right").to(dev)] = cfg.hand_pose
-    target6 = rotmat_to_6d(target_r)
-    x6 = target6.clone().requires_grad_(True)
-    xt = target_t.clone().requires_grad_(True)
-    first6, first_t = rotmat_to_6d(rot[rows, t0]), trans[rows, t0]
-    goal6 = rotmat_to_6d(goal_r)
-    keep = active.to(dtype)
-
-    def terms(x6, xt):
-        # Frames past n (padding) and frame n itself are the goal; only 1..n-1 vary.
-        m6 = torch.where(active[..., None, None], x6, goal6[:, None].expand_as(x6))
-        mt = torch.where(active[..., None], xt, goal_t[:, None].expand_as(xt))
-        verts = body.pose(repeat_rest(rest, n_max), rot6d_to_rotmat(m6).flatten(0, 1),
-                          mt.flatten(0, 1)).vertices.reshape(batch, n_max, -1, 3)
-        seq6 = torch.cat([first6[:, None], m6, goal6[:, None]], 1)
-        seqt = torch.cat([first_t[:, None], mt, goal_t[:, None]], 1)
-        acc6 = (seq6[:, 2:] - 2 * seq6[:, 1:-1] + seq6[:, :-2]).pow(2).sum((-1, -2))
-        acct = (seqt[:, 2:] - 2 * seqt[:, 1:-1] + seqt[:, :-2]).pow(2).sum(-1)
-        out = {
-            "path": (verts[:, :, :n_hand] - path).norm(dim=-1).mean(-1),
-            "pose": (((m6 - target6) ** 2).sum(-1) * weights).sum(-1),
-            "translation": ((mt - target_t) ** 2).sum(-1),
-            "ground": (verts[:, :, n_hand:n_fixed, 2].min(-1).values - target_sole).abs(),
-            "smooth": acc6 + acct,
-        }
-        if len(ids) > n_fixed:
-            out["support"] = support_penalty(support(verts[:, :, n_fixed:]))
-        return out
-
-    factors = {"path": cfg.path, "pose": 1.0, "translation": cfg.translation,
-               "ground": cfg.ground, "smooth": cfg.smooth, "support": cfg.support}
+    problem = MNetProblem(
+        body=body, rest=repeat_rest(rest, n_max), n_hand=n_hand, n_fixed=n_fixed,
+        support=support if len(ids) > n_fixed else None, active=active, path=path,
+        target6=rotmat_to_6d(target_r), target_t=target_t, target_sole=target_sole,
+        first6=rotmat_to_6d(rot[rows, t0]), first_t=trans[rows, t0], goal_r=goal_r,
+        goal_t=goal_t, joint_weights=weights,
+        factors={"path": cfg.path, "pose": 1.0, "translation": cfg.translation,
+                 "ground": cfg.ground, "smooth": cfg.smooth, "support": cfg.support})
     with torch.no_grad():
-        before = terms(x6, xt)["path"]
-    if bool(active.any()):
-        opt = torch.optim.Adam([x6, xt], lr=cfg.lr)
-        stop = Convergence(cfg.window, cfg.tolerance, min_iterations=2 * cfg.window)
-        for _ in range(cfg.iterations):
-            t = terms(x6, xt)
-            loss = sum(factors[name] * (value * keep).sum() for name, value in t.items())
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            opt.step()
-            if stop.update(loss):
-                break
+        before = mnet_terms(problem, problem.target6, target_t)["path"]
+    new_r, new_t = rot6d_to_rotmat(problem.target6), target_t
+    if bool(active.any()) and cfg.solver == "lm":
+        new_r, new_t = mnet_levenberg_marquardt(problem, cfg.lm_iterations, cfg.lm_damping)
+    elif bool(active.any()):
+        new_r, new_t = _refine_adam(problem, cfg)
     with torch.no_grad():
-        after = terms(x6, xt)["path"]
-        new_r = torch.where(active[..., None, None, None], rot6d_to_rotmat(x6),
+        after = mnet_terms(problem, rotmat_to_6d(new_r), new_t, new_r)["path"]
+        new_r = torch.where(active[..., None, None, None], new_r,
                             goal_r[:, None].expand_as(target_r))
-        new_t = torch.where(active[..., None], xt, goal_t[:, None].expand_as(target_t))
+        new_t = torch.where(active[..., None], new_t, goal_t[:, None].expand_as(target_t))
     span = n.to(dtype)
     out_len = t0 + 1 + n
     longest = int(out_len.max())

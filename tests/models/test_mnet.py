@@ -316,7 +316,8 @@ def test_refinement_gives_a_far_root_the_frames_to_reach_the_goal(anny_body):
     assert int(res.path_frames[0]) == 9  # 0.3 m at 1 m/s, 30 fps
     n = int(res.lengths[0])
     steps = (res.translation[0, 1:n] - res.translation[0, : n - 1]).norm(dim=-1)
-    assert float(steps.max()) < 0.06 and float(steps[-1]) < 0.02, steps
+    # Without the stretch: 0.1 m per frame. The converged loss (either solver) ends at ~0.02.
+    assert float(steps.max()) < 0.06 and float(steps[-1]) < 0.03, steps
 
 
 # --- generate() and evaluation ----------------------------------------------------------------

@@ -10,8 +10,7 @@ from goalgrasp.refine.foot_contact import (
     plant_feet,
     plant_loss,
 )
-from goalgrasp.refine.gnet_lm import skinning_mix
-from goalgrasp.refine.partial_pose import subtree_mask
+from goalgrasp.refine.gnet_lm import skinning_influence
 from tests.conftest import standing_frames
 
 pytestmark = pytest.mark.usefixtures("one_thread")
@@ -40,42 +39,15 @@ def _problem(body, monkeypatch, support=None):
     return seen["problem"]
 
 
-def test_the_banded_solve_matches_a_dense_one():
-    torch.manual_seed(0)
-    batch, frames, p = 2, 9, 4
-    a = torch.randn(batch, frames, p, p, dtype=torch.float64)
-    diag = a @ a.transpose(-1, -2) + 4 * torch.eye(p, dtype=torch.float64)
-    band = (torch.rand(batch, frames, dtype=torch.float64),
-            0.5 * torch.randn(batch, frames - 1, dtype=torch.float64),
-            0.5 * torch.randn(batch, frames - 2, dtype=torch.float64))
-    dense = torch.zeros(batch, frames * p, frames * p, dtype=torch.float64)
-    eye = torch.eye(p, dtype=torch.float64)
-    for t in range(frames):
-        block = diag[:, t] + band[0][:, t, None, None] * eye
-        dense[:, t * p:(t + 1) * p, t * p:(t + 1) * p] = block
-        for k in (1, 2):
-            if t + k < frames:
-                block = band[k][:, t, None, None] * eye
-                dense[:, t * p:(t + 1) * p, (t + k) * p:(t + k + 1) * p] = block
-                dense[:, (t + k) * p:(t + k + 1) * p, t * p:(t + 1) * p] = block
-    rhs = torch.randn(batch, frames, p, dtype=torch.float64)
-    expected = torch.linalg.solve(dense, rhs.reshape(batch, -1, 1)).reshape(rhs.shape)
-    assert torch.allclose(foot_lm._band_solve(diag, band, rhs), expected, atol=1e-10)
-    product = foot_lm._band_matvec(diag, band, rhs)
-    assert torch.allclose(product.reshape(batch, -1),
-                          (dense @ rhs.reshape(batch, -1, 1))[..., 0], atol=1e-10)
-
-
 @pytest.mark.parametrize("support", [None, _wall], ids=["no support", "a wall at the toes"])
 def test_the_gauss_newton_gradient_is_the_loss_gradient(anny_body, monkeypatch, support):
     pb = _problem(anny_body, monkeypatch, support)
-    sub = torch.nonzero(subtree_mask(anny_body, pb.legs)).reshape(-1)
-    mix, share = skinning_mix(anny_body, pb.rest.vertex_ids, pb.legs)
+    influence, share = skinning_influence(anny_body, pb.rest.vertex_ids, pb.legs)
     torch.manual_seed(0)
     delta = 0.03 * torch.randn_like(pb.angles0)
     leaf = delta.clone().requires_grad_(True)
     plant_loss(pb, leaf)[0].sum().backward()
-    state = foot_lm._Linearised(pb, mix[:, :, sub], share, sub, delta)
+    state = foot_lm._Linearised(pb, influence, share, delta)
     expected = leaf.grad.reshape(state.grad.shape)
     # Residuals r with loss |r|^2: its gradient is 2 J^T r (the support's reweighted majoriser
     # has the L1 term's gradient at the current depth).

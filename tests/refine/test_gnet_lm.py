@@ -7,7 +7,7 @@ import roma
 import torch
 
 from goalgrasp.refine import GNetRefineConfig, refine_grasps
-from goalgrasp.refine.gnet_lm import active_joints, skinning_mix, vertex_jacobian
+from goalgrasp.refine.gnet_lm import active_joints, skinning_influence, vertex_jacobian
 from tests.conftest import tiny_refine_scene
 
 pytestmark = pytest.mark.usefixtures("one_thread")
@@ -22,7 +22,8 @@ def test_the_vertex_jacobian_matches_finite_differences(anny_body64):
     ids = torch.cat([body.regions.right_hand_sample[:20], body.regions.soles[:10]])
     rest = body.rest(body.default_shape().to(torch.float64), ids)
     active = active_joints(body, ids)
-    out, jac = vertex_jacobian(body, rest, rot, trans, active, *skinning_mix(body, ids, active))
+    influence = skinning_influence(body, ids, active)
+    out, jac = vertex_jacobian(body, rest, rot, trans, active, *influence)
     chained = out.global_rotations @ rest.orientations.transpose(-1, -2) if (
         rest.orientations is not None) else out.global_rotations
     eps, worst = 1e-6, 0.0

@@ -53,3 +53,31 @@ def test_a_hand_away_from_the_object_is_left_alone(anny_body):
     box.apply_translation((2.0, 2.0, 0.05))
     surface = ObjectSurface(np.asarray(box.vertices), np.asarray(box.faces))
     assert torch.equal(settle_fingers(body, rot, trans, shape, surface), rot)
+
+
+def test_hand_vertices_in_the_support_come_out_though_far_from_the_object(anny_body):
+    """The front of the hanging hand 4 mm into a wall, 12 cm above the block the fingertips
+    sink into: only the vertices near the object used to take part, so it stayed in."""
+    body = anny_body
+    shape = body.default_shape()
+    rot, trans = standing_pose(body, shape, torch.zeros(1, 2), torch.zeros(1))
+    hand = body.regions.right_hand
+    with torch.no_grad():
+        v = body(rot, trans, shape, vertex_ids=hand).vertices[0]
+    lowest = v[v[:, 2].argmin()].numpy().astype(np.float64)
+    box = trimesh.creation.box(extents=(0.3, 0.3, 0.3))
+    box.apply_translation(lowest + np.array([0.0, 0.0, 0.004 - 0.15]))
+    surface = ObjectSurface(np.asarray(box.vertices), np.asarray(box.faces))
+    front = int(v[:, 0].argmax())
+    assert float(v[front, 2]) - lowest[2] > 0.05     # far from the block's top
+    x_wall = float(v[front, 0]) - 0.004
+
+    def wall(points: torch.Tensor) -> torch.Tensor:  # inside beyond x = x_wall
+        return x_wall - points[..., 0]
+
+    def depth(r: torch.Tensor) -> float:
+        with torch.no_grad():
+            return float(torch.relu(-wall(body(r, trans, shape, vertex_ids=hand).vertices)).max())
+
+    settled = settle_fingers(body, rot, trans, shape, surface, support=wall)
+    assert depth(rot) > 0.0035 and depth(settled) < 0.25 * depth(rot)
