@@ -158,16 +158,23 @@ def skinning_levers(glob: torch.Tensor, joints: torch.Tensor, rest_joints: torch
             positions of N poses, meters.
         rest_joints: (N or 1, J, 3) and rest_vertices: (N or 1, V, 3) their rest state.
         indices: (V, K) the vertices' skinning joints; influence, share: (V, A, K), (V, A)
-            from :func:`skinning_influence`; active: (A,) the joints.
+            from :func:`skinning_influence`; each may instead be given per pose, with a
+            leading N (other vertices in each pose); active: (A,) the joints.
     """
     n = glob.shape[0]
-    g = glob[:, indices]                                                     # (N, V, K, 3, 3)
-    r = rest_joints.expand(n, -1, -1)[:, indices]                            # (N, V, K, 3)
-    x = rest_vertices.expand(n, -1, -1)[:, :, None]                          # (N, V, 1, 3)
+    rest_j = rest_joints.expand(n, -1, -1)
+    if indices.dim() == 3:  # per pose
+        pose = torch.arange(n, device=glob.device)[:, None, None]
+        g, r, p = glob[pose, indices], rest_j[pose, indices], joints[pose, indices]
+    else:
+        g, r, p = glob[:, indices], rest_j[:, indices], joints[:, indices]   # (N, V, K, ...)
+    x = rest_vertices.expand(n, -1, -1)[:, :, None]              # (N, V, 1, 3)
     # Each influence's transform applied to its vertex: G_j (x - r_j) + p_j.
-    moved = (g @ (x - r)[..., None])[..., 0] + joints[:, indices]            # (N, V, K, 3)
-    u = torch.einsum("vak,nvkc->nvac", influence, moved)
-    return u - share[None, :, :, None] * joints[:, None, active]
+    moved = (g @ (x - r)[..., None])[..., 0] + p                 # (N, V, K, 3)
+    rule = "vak,nvkc->nvac" if influence.dim() == 3 else "nvak,nvkc->nvac"
+    u = torch.einsum(rule, influence, moved)
+    share = share if share.dim() == 3 else share[None]
+    return u - share[..., None] * joints[:, None, active]
 
 
 def vertex_jacobian(body: BodyModel, rest: RestState, rotations: torch.Tensor,

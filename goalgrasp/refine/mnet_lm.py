@@ -54,6 +54,13 @@ from goalgrasp.rotations import rot6d_to_rotmat, rotmat_to_6d
 
 __all__ = ["mnet_levenberg_marquardt"]
 
+#: Support candidates this far outside the support's margin, meters, join the step's hinges
+#: (a step may bring them in); those further out are left to the acceptance test.
+HINGE_REACH_M = 0.03
+#: The lowest sole vertices per frame whose softmin blend is the ground term's Jacobian (the
+#: others weigh under e^-10 at GROUND_SOFT when 1 cm higher).
+SOLE_ROWS = 32
+
 
 def _smooth_band(free: torch.Tensor, smooth: float) -> tuple[torch.Tensor, ...]:
     """Coefficients of the second differences' Gauss-Newton matrix over the K refined frames:
@@ -146,11 +153,12 @@ class _Linearised:
         rest = pb.rest
         chained = glob if rest.orientations is None else glob @ rest.orientations.transpose(-1, -2)
         self.chained = chained.reshape(batch, frames, *chained.shape[1:])
-        lever = skinning_levers(glob, out.joints, rest.joints, rest.vertices[:, st.rows],
-                                st.indices, st.influence, st.share, st.active)
-        jv = lever_jacobian(lever[:, :pb.n_hand]) * f_n[:, None, None, None]  # (N, H, 3, P)
-        res, jac = [], []
         n_hand = pb.n_hand
+        lever = skinning_levers(glob, out.joints, rest.joints, rest.vertices[:, :n_hand],
+                                st.indices[:n_hand], st.influence[:n_hand], st.share[:n_hand],
+                                st.active)                                  # (N, H, A, 3)
+        jv = lever_jacobian(lever) * f_n[:, None, None, None]           # (N, H, 3, P)
+        res, jac = [], []
         # Path: c |e| per hand vertex, c = path / H, as its majoriser at |e|.
         e = verts[:, :n_hand] - pb.path.flatten(0, 1)
         scale = (pb.factors["path"] * f_n[:, None]
@@ -159,11 +167,14 @@ class _Linearised:
         jac.append((scale[..., None, None] * jv[:, :n_hand]).flatten(1, 2))
         # Ground: |lowest sole height - target|, the Jacobian a softmin blend of the lowest.
         soles = verts[:, n_hand:pb.n_fixed, 2]
-        low = soles.min(1).values
-        w = torch.softmax(-(soles - low[:, None]) / GROUND_SOFT, 1)         # (N, S)
-        sole_x = rest.vertices[:, n_hand:pb.n_fixed]
-        lev = _blended_lever(glob, out.joints, rest.joints, sole_x, w, st,
-                             st.active[st.sole_cols])                       # (N, As, 3)
+        low_z, low_i = soles.topk(min(SOLE_ROWS, soles.shape[1]), dim=1, largest=False)
+        low = low_z[:, 0]
+        w = torch.softmax(-(low_z - low[:, None]) / GROUND_SOFT, 1)          # (N, k)
+        x = rest.vertices[:, n_hand:pb.n_fixed].gather(1, low_i[..., None].expand(-1, -1, 3))
+        lev = skinning_levers(glob, out.joints, rest.joints, x, st.sole_indices[low_i],
+                              st.sole_influence[low_i], st.sole_share[low_i],
+                              st.active[st.sole_cols])                      # (N, k, As, 3)
+        lev = (w[..., None, None] * lev).sum(1)                              # (N, As, 3)
         j_low = verts.new_zeros(n, n_act, 3)
         j_low[:, st.sole_cols] = torch.stack([lev[..., 1], -lev[..., 0],
                                               torch.zeros_like(lev[..., 0])], -1)
@@ -175,18 +186,28 @@ class _Linearised:
         jac.append((s_g[:, None] * j_low * f_n[:, None])[:, None])
         hinge = None
         if pb.support is not None:
-            sd, d_sd = _rows(lambda q: pb.support(q)[..., None], verts[:, pb.n_fixed:])
-            normal = d_sd[:, :, 0]                                           # (N, S, 3)
+            with torch.no_grad():
+                sd = pb.support(verts[:, pb.n_fixed:])                         # (N, S)
+            # Only the candidates inside or within reach of the margin enter (most are far
+            # from the support at most frames; a batch's would fill the matrices otherwise).
+            rows, ok = _gather_rows(sd < SUPPORT_MARGIN_M + HINGE_REACH_M)        # (N, m)
+            pts = verts[:, pb.n_fixed:].gather(1, rows[..., None].expand(-1, -1, 3))
+            sd, d_sd = _rows(lambda q: pb.support(q)[..., None], pts)
+            normal = d_sd[:, :, 0]                                           # (N, m, 3)
+            at = rows + n_hand                                               # rows of st's
+            x = rest.vertices[:, pb.n_fixed:].gather(1, rows[..., None].expand(-1, -1, 3))
+            lev = skinning_levers(glob, out.joints, rest.joints, x, st.indices[at],
+                                  st.influence[at], st.share[at], st.active)  # (N, m, A, 3)
             # d sd / d delta_a = lever x normal; d sd / d root = normal.
-            d_rot = torch.linalg.cross(lever[:, n_hand:], normal[:, :, None].expand(
-                -1, -1, lever.shape[2], -1), dim=-1)
-            d_ex = -torch.cat([d_rot.flatten(2), normal], -1) * f_n[:, None, None]  # (N, S, P)
+            d_rot = torch.linalg.cross(lev, normal[:, :, None].expand_as(lev), dim=-1)
+            live = f_n[:, None] * ok.to(dtype)
+            d_ex = -torch.cat([d_rot.flatten(2), normal], -1) * live[..., None]  # (N, m, P)
             excess = torch.relu(SUPPORT_MARGIN_M - sd[..., 0])
-            c = pb.factors["support"] * f_n[:, None] * (excess > 0).to(dtype)
+            c = pb.factors["support"] * live * (excess > 0).to(dtype)
             floor = excess.clamp_min(IRLS_EPS)
             res.append((c * floor / 2).sqrt())
             jac.append((c / (2 * floor)).sqrt()[..., None] * d_ex)
-            outside = pb.factors["support"] * f_n[:, None] * (excess <= 0).to(dtype)
+            outside = pb.factors["support"] * live * (excess <= 0).to(dtype)
             hinge = (sd[..., 0] - SUPPORT_MARGIN_M, -d_ex, outside / (2 * IRLS_EPS))
         r, j = torch.cat(res, 1), torch.cat(jac, 1)
         diag = j.transpose(1, 2) @ j                                         # (N, P, P)
@@ -252,6 +273,14 @@ class _Linearised:
         return step, gain
 
 
+def _gather_rows(mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The columns where ``mask`` (N, S) is true, per row, padded to the largest count:
+    (N, m) indices and (N, m) whether each is one (m >= 1)."""
+    count = int(mask.sum(1).max()) if mask.numel() else 0
+    order = torch.argsort((~mask).to(torch.int8), dim=1, stable=True)[:, :max(count, 1)]
+    return order, mask.gather(1, order)
+
+
 def _block_diagonal(blocks: torch.Tensor, last: torch.Tensor) -> torch.Tensor:
     """(..., 3 A + 3, 3 A + 3) block-diagonal matrices of (..., A, 3, 3) blocks and one more
     (..., 3, 3) block (the root translation's)."""
@@ -260,20 +289,6 @@ def _block_diagonal(blocks: torch.Tensor, last: torch.Tensor) -> torch.Tensor:
     eye = torch.eye(n_blocks, dtype=full.dtype, device=full.device)
     out = eye[:, None, :, None] * full.unsqueeze(-2)                       # (..., A+1, 3, A+1, 3)
     return out.reshape(*full.shape[:-3], 3 * n_blocks, 3 * n_blocks)
-
-
-def _blended_lever(glob: torch.Tensor, joints: torch.Tensor, rest_joints: torch.Tensor,
-                   rest_vertices: torch.Tensor, weights: torch.Tensor, st: _Static,
-                   active: torch.Tensor) -> torch.Tensor:
-    """(N, A, 3) the ``weights`` (N, V) blend of the soles' levers
-    (:func:`~goalgrasp.refine.gnet_lm.skinning_levers`; rest vertices (N, V, 3)) for the
-    joints ``active`` (A,), blended before the lever's sum over joints (it is linear)."""
-    idx = st.sole_indices
-    g = glob[:, idx]                                                         # (N, V, K, 3, 3)
-    x = (rest_vertices[:, :, None] - rest_joints[:, idx])[..., None]
-    moved = (g @ x)[..., 0] + joints[:, idx]                                 # (N, V, K, 3)
-    u = torch.einsum("vak,nvkc,nv->nac", st.sole_influence, moved, weights)
-    return u - (weights @ st.sole_share)[..., None] * joints[:, active]
 
 
 def mnet_levenberg_marquardt(problem: MNetProblem, iterations: int = 8,

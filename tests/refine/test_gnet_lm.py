@@ -7,7 +7,12 @@ import roma
 import torch
 
 from goalgrasp.refine import GNetRefineConfig, refine_grasps
-from goalgrasp.refine.gnet_lm import active_joints, skinning_influence, vertex_jacobian
+from goalgrasp.refine.gnet_lm import (
+    active_joints,
+    skinning_influence,
+    skinning_levers,
+    vertex_jacobian,
+)
 from tests.conftest import tiny_refine_scene
 
 pytestmark = pytest.mark.usefixtures("one_thread")
@@ -90,3 +95,24 @@ def test_config_errors_are_one_line(kwargs, message):
     with pytest.raises(ValueError) as err:
         GNetRefineConfig(**kwargs)
     assert str(err.value) == message
+
+
+def test_levers_of_other_vertices_per_pose_are_those_of_the_shared_ones(anny_body):
+    body = anny_body
+    gen = torch.Generator().manual_seed(3)
+    rot = roma.rotvec_to_rotmat(0.3 * torch.randn(2, body.num_joints, 3, generator=gen))
+    trans = torch.randn(2, 3, generator=gen)
+    ids = torch.cat([body.regions.right_hand_sample[:20], body.regions.soles[:10]])
+    rest = body.rest(body.default_shape(), ids)
+    active = active_joints(body, ids)
+    influence, share = skinning_influence(body, ids, active)
+    out = body.pose(rest, rot, trans)
+    indices = body.skin_indices[ids]
+    shared = skinning_levers(out.global_rotations, out.joints, rest.joints, rest.vertices,
+                             indices, influence, share, active)             # (2, V, A, 3)
+    rows = torch.tensor([[3, 25, 7], [0, 29, 12]])                          # other per pose
+    x = rest.vertices.expand(2, -1, -1).gather(1, rows[..., None].expand(-1, -1, 3))
+    each = skinning_levers(out.global_rotations, out.joints, rest.joints, x, indices[rows],
+                           influence[rows], share[rows], active)
+    expected = shared.gather(1, rows[..., None, None].expand(-1, -1, *shared.shape[2:]))
+    torch.testing.assert_close(each, expected)

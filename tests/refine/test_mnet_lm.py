@@ -9,7 +9,6 @@ import torch
 import goalgrasp.refine.mnet_lm as mnet_lm
 import goalgrasp.refine.mnet_refine as mnet_refine
 from goalgrasp.body import standing_pose
-from goalgrasp.refine.gnet_lm import skinning_influence, skinning_levers
 from goalgrasp.refine.mnet_problem import mnet_loss, mnet_terms
 from goalgrasp.refine.mnet_refine import MNetRefineConfig, _refine_adam, refine_motions
 from goalgrasp.rotations import rot6d_to_rotmat, rotmat_to_6d
@@ -96,25 +95,6 @@ def test_the_gauss_newton_gradient_is_the_loss_gradient(anny_body, monkeypatch, 
     assert torch.allclose(got, expected, rtol=1e-3, atol=2e-3 * float(expected.abs().max()))
     if support is not None:
         assert state.hinge is not None and len(st.rows) > pb.n_hand
-
-
-def test_the_soles_blended_lever_is_the_blend_of_their_levers(anny_body, monkeypatch):
-    pb = _problem(anny_body, monkeypatch)
-    st = mnet_lm._Static(pb)
-    rest = pb.rest
-    rot = rot6d_to_rotmat(pb.target6).flatten(0, 1)
-    out = anny_body.pose(rest, rot, pb.target_t.flatten(0, 1))
-    soles = rest.vertex_ids[pb.n_hand:pb.n_fixed]
-    joints = st.active[st.sole_cols]
-    influence, share = skinning_influence(anny_body, soles, joints)
-    x = rest.vertices[:, pb.n_hand:pb.n_fixed]
-    each = skinning_levers(out.global_rotations, out.joints, rest.joints, x,
-                           anny_body.skin_indices[soles], influence, share, joints)
-    torch.manual_seed(1)
-    weights = torch.softmax(torch.randn(each.shape[:2]), 1)
-    blended = mnet_lm._blended_lever(out.global_rotations, out.joints, rest.joints, x, weights,
-                                     st, joints)
-    assert torch.allclose(blended, (weights[..., None, None] * each).sum(1), atol=1e-5)
 
 
 def test_the_passive_joints_are_solved_exactly(anny_body, monkeypatch):
