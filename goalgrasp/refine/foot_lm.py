@@ -32,12 +32,50 @@ from __future__ import annotations
 
 import torch
 
+from goalgrasp.body.limits import JointLimits
 from goalgrasp.refine.foot_contact import PlantProblem, plant_loss
 from goalgrasp.refine.gnet_lm import IRLS_EPS, _rows, nielsen_damping, skinning_mix
-from goalgrasp.refine.partial_pose import subtree_mask
+from goalgrasp.refine.partial_pose import PartialPose, subtree_mask
 from goalgrasp.refine.support_term import SUPPORT_MARGIN_M
 
-__all__ = ["plant_levenberg_marquardt"]
+__all__ = ["angle_jacobian", "plant_levenberg_marquardt"]
+
+
+def angle_jacobian(poser: PartialPose, limits: JointLimits, moving: torch.Tensor,
+                   mix: torch.Tensor, share: torch.Tensor, sub: torch.Tensor,
+                   rotations: torch.Tensor, angles: torch.Tensor
+                   ) -> tuple[torch.Tensor, torch.Tensor]:
+    """Posed vertices (N, V, 3) of ``poser`` (meters, no gradient) for rotations (N, J, 3, 3)
+    whose joints ``moving`` (A,) have the anatomical angles ``angles`` (N, A, 3) of ``limits``
+    (theirs), and the vertices' Jacobian (N, V, 3, 3 A) with respect to those angles, meters
+    per radian (module docstring; also the finger settling's, :mod:`.hand_lm`).
+
+    ``mix`` (V, A, S) and ``share`` (V, A): :func:`~goalgrasp.refine.gnet_lm.skinning_mix` of
+    the poser's vertices and ``moving``, ``mix`` cut to the joints ``sub`` (S,) at or below
+    them (:func:`~goalgrasp.refine.partial_pose.subtree_mask`). Every moving joint has a
+    parent (the root's frame is not an anatomical angle)."""
+    with torch.no_grad():
+        verts, glob, joints = poser.pose(rotations)                          # (N, V, 3) ...
+    rest = poser.rest
+    n = verts.shape[0]
+    chained = glob if rest.orientations is None else glob @ rest.orientations.transpose(-1, -2)
+    # Vertex Jacobian w.r.t. the world-frame increments of the moving joints (N, V, A, 3, 3).
+    rest_j = rest.joints.expand(n, -1, -1)
+    g_sub, p_sub = glob[:, sub], joints[:, sub]
+    x = rest.vertices.expand(n, -1, -1)
+    # Each subtree joint's transform applied to each vertex: (N, V, S, 3).
+    moved = (torch.einsum("nsij,nvj->nvsi", g_sub, x)
+             + (p_sub - (g_sub @ rest_j[:, sub, :, None])[..., 0])[:, None])
+    u = torch.einsum("vas,nvsi->nvai", mix, moved)                          # (N, V, A, 3)
+    lever = u - share[None, :, :, None] * joints[:, None, moving]
+    # Angle rates (parent frame, from_angles' own) turned into the world frame.
+    rates = limits.angle_rates(angles)                                      # (N, A, 3, 3k)
+    parents = poser.body.parents_tensor.to(verts.device)[moving]
+    axes = chained[:, parents] @ rates                                       # (N, A, 3, 3k)
+    # dv / d angle (a, k) = axis_ak x lever_va -> (N, V, 3, A, 3) -> (N, V, 3, 3 A).
+    jv = torch.linalg.cross(axes.transpose(-1, -2)[:, None],                 # (N, 1, A, k, 3)
+                            lever[:, :, :, None, :].expand(-1, -1, -1, 3, -1), dim=-1)
+    return verts, jv.permute(0, 1, 4, 2, 3).reshape(n, -1, 3, 3 * len(moving))
 
 
 class _Linearised:
@@ -54,29 +92,9 @@ class _Linearised:
         free = pb.free                                                       # (B, T)
         angles = pb.angles0 + delta * free[..., None, None]
         rot = pb.rotations.index_copy(2, pb.legs, pb.limits.from_angles(angles))
-        flat = rot.flatten(0, 1)
-        with torch.no_grad():
-            verts, glob, joints = pb.poser.pose(flat)                        # (N, V, 3) ...
-        rest = pb.rest
-        chained = glob if rest.orientations is None else glob @ rest.orientations.transpose(-1, -2)
-        # Vertex Jacobian w.r.t. the world-frame increments of the leg joints (N, V, A, 3, 3).
-        rest_j = rest.joints.expand(n, -1, -1)
-        g_sub, p_sub = glob[:, sub], joints[:, sub]
-        x = rest.vertices.expand(n, -1, -1)
-        # Each subtree joint's transform applied to each vertex: (N, V, S, 3).
-        moved = (torch.einsum("nsij,nvj->nvsi", g_sub, x)
-                 + (p_sub - (g_sub @ rest_j[:, sub, :, None])[..., 0])[:, None])
-        u = torch.einsum("vas,nvsi->nvai", mix, moved)                      # (N, V, A, 3)
-        lever = u - share[None, :, :, None] * joints[:, None, pb.legs]
-        # Angle rates (parent frame, from_angles' own) turned into the world frame.
-        rates = pb.limits.angle_rates(angles).flatten(0, 1)                 # (N, A, 3, 3k)
-        parents = pb.body.parents_tensor.to(delta.device)[pb.legs]
-        axes = chained[:, parents] @ rates                                   # (N, A, 3, 3k)
-        axes = axes * free.reshape(n, 1, 1, 1)                               # held frames: 0
-        # dv / d angle (a, k) = axis_ak x lever_va -> (N, V, 3, A, 3) -> (N, V, 3, P).
-        jv = torch.linalg.cross(axes.transpose(-1, -2)[:, None],             # (N, 1, A, k, 3)
-                                lever[:, :, :, None, :].expand(-1, -1, -1, 3, -1), dim=-1)
-        jv = jv.permute(0, 1, 4, 2, 3).reshape(n, -1, 3, p_dim)
+        verts, jv = angle_jacobian(pb.poser, pb.limits, pb.legs, mix, share, sub,
+                                   rot.flatten(0, 1), angles.flatten(0, 1))
+        jv = jv * free.reshape(n, 1, 1, 1)                                   # held frames: 0
         blocks = verts.new_zeros(n, p_dim, p_dim)
         grad = verts.new_zeros(n, p_dim)
 
