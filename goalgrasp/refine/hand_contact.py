@@ -6,10 +6,13 @@ right hand's joints (fingers, metacarpals and, more stiffly, the wrist; anatomic
 inside the joint limits) to push every hand vertex out of the object while each finger that
 touched keeps touching: its closest vertex stays within ``contact`` of the surface. The root,
 the body and the arm are untouched. Only the hand vertices near the object (within
-``near``, measured once) enter the optimisation, which keeps it cheap, and after the first
-steps their nearest triangles are mostly walked to from the last ones rather than searched for
-(:meth:`~goalgrasp.objects.ObjectSurface.nearest_faces`). With a support, those vertices are
-also kept out of it (past the refinements' 3 mm margin).
+``near``, measured once) enter the optimisation, which keeps it cheap. With a support, those
+vertices are also kept out of it (past the refinements' 3 mm margin).
+
+The loss (:func:`settle_loss`, set up once as a :class:`SettleProblem`) is minimised by Adam
+(up to ``iterations`` steps; after the first ones the vertices' nearest triangles are mostly
+walked to from the last ones rather than searched for,
+:meth:`~goalgrasp.objects.ObjectSurface.nearest_faces`).
 """
 
 from __future__ import annotations
@@ -20,13 +23,14 @@ from dataclasses import dataclass
 import torch
 
 from goalgrasp.body import BodyModel
-from goalgrasp.body.limits import joint_limits
+from goalgrasp.body.limits import JointLimits, joint_limits
 from goalgrasp.objects import ObjectSurface, PosedSurfaces, SDFGrid
 from goalgrasp.refine.convergence import Convergence
 from goalgrasp.refine.partial_pose import PartialPose
 from goalgrasp.refine.support_term import SUPPORT_MARGIN_M, SupportDistance
 
-__all__ = ["FingerSettleConfig", "settle_fingers"]
+__all__ = ["FingerSettleConfig", "SettleProblem", "settle_fingers", "settle_loss",
+           "settle_pose", "settle_terms"]
 
 
 @dataclass
@@ -48,6 +52,107 @@ class FingerSettleConfig:
     wrist_prior: float = 20.0    #: the same for the wrist (moving it moves the whole hand)
     limits: float = 1e3          #: per rad^2 beyond the joint limits
     support: float = 1e5         #: per m^2 of depth into the support past its margin
+
+
+@dataclass
+class SettleProblem:
+    """Finger settling's loss, set up for B grasps (built by :func:`settle_fingers`; both
+    solvers evaluate it through :func:`settle_loss` / :func:`settle_terms`).
+
+    Attributes:
+        rotations: (B, J, 3, 3) the input grasps' local rotations.
+        joints: (L,) the right hand's joints (the wrist first among them: the hand's root);
+            limits: their joint limits.
+        angles0: (B, L, 3) their input anatomical angles, radians.
+        prior: (L, 1) weight per rad^2 of each joint's angle increment (the wrist's stiffer).
+        poser: partial posing of the C hand vertices that came within ``config.near`` of the
+            object in some grasp (its ``rest``: their rest state, in that order).
+        posed: the posed object surfaces.
+        mask: (B, C) 1 where that vertex was near the object in that grasp (the penetration
+            term reads those only), else 0.
+        fingers: (K, C) bool, each finger's columns (only the fingers with some).
+        touching: (B, K) 1 where the finger touched the object at the start, else 0.
+        support: signed distance to the support (points (B, C, 3) -> (B, C), meters, negative
+            inside), or None (no support term).
+        config: the weights.
+    """
+
+    rotations: torch.Tensor
+    joints: torch.Tensor
+    limits: JointLimits
+    angles0: torch.Tensor
+    prior: torch.Tensor
+    poser: PartialPose
+    posed: PosedSurfaces
+    mask: torch.Tensor
+    fingers: torch.Tensor
+    touching: torch.Tensor
+    support: SupportDistance | None
+    config: FingerSettleConfig
+
+
+def settle_pose(problem: SettleProblem, delta: torch.Tensor
+                ) -> tuple[torch.Tensor, torch.Tensor]:
+    """Rotations (B, J, 3, 3) and hand angles (B, L, 3) (radians) for the hand angle
+    increments ``delta`` (B, L, 3), radians."""
+    angles = problem.angles0 + delta
+    rot = problem.rotations.index_copy(1, problem.joints, problem.limits.from_angles(angles))
+    return rot, angles
+
+
+def settle_terms(problem: SettleProblem, delta: torch.Tensor, angles: torch.Tensor,
+                 sd: torch.Tensor, support: torch.Tensor | None) -> torch.Tensor:
+    """Finger settling's loss (B,) from the angle increments ``delta`` (B, L, 3) and angles
+    ``angles`` (B, L, 3) (radians), the signed distances ``sd`` (B, C) of the hand vertices
+    they pose to the object and ``support`` (B, C) to the support or None (meters)."""
+    pb, cfg = problem, problem.config
+    loss = cfg.penetration * (pb.mask * torch.relu(-sd).square()).sum(1)
+    if support is not None:
+        loss = loss + cfg.support * torch.relu(SUPPORT_MARGIN_M - support).square().sum(1)
+    if pb.fingers.shape[0]:
+        # A touching finger's closest vertex stays within ``contact`` of the surface.
+        closest = torch.where(pb.fingers, sd[:, None], torch.inf).min(-1).values  # (B, K)
+        gap = torch.relu(closest - cfg.contact)
+        loss = loss + cfg.keep * (pb.touching * gap.square()).sum(1)
+    loss = loss + (pb.prior * delta.square()).sum((1, 2))
+    over = torch.relu(pb.limits.lower - angles) + torch.relu(angles - pb.limits.upper)
+    return loss + cfg.limits * over.square().sum((1, 2))
+
+
+def settle_loss(problem: SettleProblem, delta: torch.Tensor, near: torch.Tensor | None = None
+                ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Finger settling's loss (B,) at the hand angle increments ``delta`` (B, L, 3) radians
+    (differentiable), the rotations (B, J, 3, 3) they give and the hand vertices' nearest
+    triangles (B, C): walked to from ``near`` (B, C), those of a moment ago, or searched for
+    (None; :meth:`~goalgrasp.objects.PosedSurfaces.nearest_faces`)."""
+    pb = problem
+    rot, angles = settle_pose(pb, delta)
+    v = pb.poser.vertices(rot)
+    faces = pb.posed.nearest_faces(v, near)
+    sd = pb.posed.signed_distance(v, faces)
+    support = None if pb.support is None else pb.support(v)
+    return settle_terms(pb, delta, angles, sd, support), rot, faces
+
+
+def _settle_adam(problem: SettleProblem) -> torch.Tensor:
+    """Hand angle increments (B, L, 3) from Adam on :func:`settle_loss` (detached); a full
+    nearest-triangle search at each of the first ``window`` steps and every ``search_every``
+    steps after, walks on the mesh between."""
+    cfg = problem.config
+    delta = torch.zeros_like(problem.angles0, requires_grad=True)
+    opt = torch.optim.Adam([delta], lr=cfg.lr)
+    stop = Convergence(cfg.window, cfg.tolerance, min_iterations=2 * cfg.window)
+    faces = None
+    for step in range(cfg.iterations):
+        search = step < cfg.window or step % max(cfg.search_every, 1) == 0
+        loss, _, faces = settle_loss(problem, delta, None if search else faces)
+        loss = loss.sum()
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        if stop.update(loss):
+            break
+    return delta.detach()
 
 
 def settle_fingers(
@@ -86,7 +191,8 @@ def settle_fingers(
     with torch.no_grad():
         rest = body.rest(shape.to(dtype), hand_ids)
         v0 = body.pose(rest, rotations, translation).vertices
-        sd0 = posed.signed_distance(v0)
+        faces0 = posed.nearest_faces(v0)                                 # the one full search
+        sd0 = posed.signed_distance(v0, faces0)
     near = sd0 < cfg.near                                            # (B, H)
     if not bool(near.any()):
         return rotations
@@ -97,48 +203,22 @@ def settle_fingers(
     touching = torch.stack([sd0[:, f].min(1).values < cfg.touch for f in fingers], 1)
     cols = torch.nonzero(near.any(0)).reshape(-1)                   # columns near in any grasp
     sub = body.rest(shape.to(dtype), hand_ids[cols])
+    member = torch.stack([torch.isin(cols, f) for f in fingers])    # (K, C)
+    some = member.any(1)                                             # fingers with columns
 
     limits = joint_limits(body)
     joints = body.roles.ids("hand", "right").to(device)
     hand_limits = limits.subset(joints).to(dtype)
-    lower, upper = hand_limits.lower, hand_limits.upper
-    angles0 = hand_limits.angles(rotations[:, joints])
     prior = torch.full((len(joints), 1), cfg.prior, dtype=dtype, device=device)
     parents = body.parents_tensor.to(device)[joints]
     prior[~torch.isin(parents, joints)] = cfg.wrist_prior            # the hand's root: the wrist
-    finger_cols = [torch.nonzero(torch.isin(cols, f)).reshape(-1) for f in fingers]
-    mask = near[:, cols].to(dtype)
-    delta = torch.zeros_like(angles0, requires_grad=True)
-    opt = torch.optim.Adam([delta], lr=cfg.lr)
-    poser = PartialPose(body, sub, rotations, translation, joints)  # only the hand moves
-
-    def pose(d):
-        angles = angles0 + d
-        rot = rotations.index_copy(1, joints, hand_limits.from_angles(angles))
-        return rot, angles
-
-    stop = Convergence(cfg.window, cfg.tolerance, min_iterations=2 * cfg.window)
-    faces = None
-    for step in range(cfg.iterations):
-        rot, angles = pose(delta)
-        v = poser.vertices(rot)
-        search = step < cfg.window or step % max(cfg.search_every, 1) == 0
-        faces = posed.nearest_faces(v, None if search else faces)
-        sd = posed.signed_distance(v, faces)
-        loss = cfg.penetration * (mask * torch.relu(-sd).square()).sum()
-        if support is not None and cfg.support > 0:
-            loss = loss + cfg.support * torch.relu(SUPPORT_MARGIN_M - support(v)).square().sum()
-        for k, fc in enumerate(finger_cols):
-            if len(fc):
-                gap = torch.relu(sd[:, fc].min(1).values - cfg.contact)
-                loss = loss + cfg.keep * (touching[:, k] * gap.square()).sum()
-        loss = loss + (prior * delta.square()).sum()
-        over = torch.relu(lower - angles) + torch.relu(angles - upper)
-        loss = loss + cfg.limits * over.square().sum()
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
-        if stop.update(loss):
-            break
+    problem = SettleProblem(
+        rotations=rotations, joints=joints, limits=hand_limits,
+        angles0=hand_limits.angles(rotations[:, joints]), prior=prior,
+        poser=PartialPose(body, sub, rotations, translation, joints),  # only the hand moves
+        posed=posed, mask=near[:, cols].to(dtype), fingers=member[some],
+        touching=touching[:, some].to(dtype),
+        support=support if support is not None and cfg.support > 0 else None, config=cfg)
+    delta = _settle_adam(problem)
     with torch.no_grad():
-        return pose(delta)[0]
+        return settle_pose(problem, delta)[0]
