@@ -223,7 +223,10 @@ def _stages(scene) -> dict:
         "gnet_refine_lm": lambda iterations: gnet_refine(iterations, "lm"),
         "finger_settling": lambda iterations: settle_fingers(
             body, grasp.rotations, grasp.translation, g.shape, surface, g.object_poses,
-            FingerSettleConfig(iterations=iterations)),
+            FingerSettleConfig(solver="adam", iterations=iterations)),
+        "finger_settling_lm": lambda iterations: settle_fingers(
+            body, grasp.rotations, grasp.translation, g.shape, surface, g.object_poses,
+            FingerSettleConfig(lm_iterations=iterations)),
         "mnet_refine": mnet_refine,
         "foot_planting": lambda iterations: plant_feet(
             body, ref.rotations, ref.translation, g.shape, 30.0,
@@ -249,7 +252,7 @@ def test_every_tensor_generation_makes_follows_its_inputs_device(scene):
 
 
 @pytest.mark.parametrize("stage", ["gnet_refine", "gnet_refine_lm", "finger_settling",
-                                   "mnet_refine", "foot_planting"])
+                                   "finger_settling_lm", "mnet_refine", "foot_planting"])
 def test_no_optimisation_loop_reads_values_back_per_iteration(scene, stage, monkeypatch):
     # The GPU's nearest-face search, here on the CPU (the CPU's own one de-duplicates).
     monkeypatch.setattr(ObjectSurface, "dense_search", True)

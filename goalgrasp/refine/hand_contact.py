@@ -9,10 +9,11 @@ the body and the arm are untouched. Only the hand vertices near the object (with
 ``near``, measured once) enter the optimisation, which keeps it cheap. With a support, those
 vertices are also kept out of it (past the refinements' 3 mm margin).
 
-The loss (:func:`settle_loss`, set up once as a :class:`SettleProblem`) is minimised by Adam
-(up to ``iterations`` steps; after the first ones the vertices' nearest triangles are mostly
-walked to from the last ones rather than searched for,
-:meth:`~goalgrasp.objects.ObjectSurface.nearest_faces`).
+The loss (:func:`settle_loss`, set up once as a :class:`SettleProblem`) is minimised by
+Levenberg-Marquardt (the default, :mod:`goalgrasp.refine.hand_lm`: a few Gauss-Newton steps,
+one nearest-triangle search each) or by Adam (``FingerSettleConfig.solver = "adam"``: up to
+``iterations`` steps; after the first ones their nearest triangles are mostly walked to from
+the last ones rather than searched for, :meth:`~goalgrasp.objects.ObjectSurface.nearest_faces`).
 """
 
 from __future__ import annotations
@@ -37,6 +38,9 @@ __all__ = ["FingerSettleConfig", "SettleProblem", "settle_fingers", "settle_loss
 class FingerSettleConfig:
     """Settings and weights of :func:`settle_fingers`."""
 
+    solver: str = "lm"           #: "lm": Levenberg-Marquardt (refine/hand_lm.py); "adam"
+    lm_iterations: int = 5       #: Levenberg-Marquardt steps
+    lm_damping: float = 1e-3     #: its first damping (lambda, relative to diag(J^T J))
     iterations: int = 60         #: Adam steps, at most
     tolerance: float = 0.01      #: stop once a window's mean loss falls less than this (0: off)
     window: int = 10             #: steps per convergence window (:mod:`.convergence`)
@@ -52,6 +56,19 @@ class FingerSettleConfig:
     wrist_prior: float = 20.0    #: the same for the wrist (moving it moves the whole hand)
     limits: float = 1e3          #: per rad^2 beyond the joint limits
     support: float = 1e5         #: per m^2 of depth into the support past its margin
+
+    def __post_init__(self) -> None:
+        if self.solver not in ("lm", "adam"):
+            raise ValueError(f"FingerSettleConfig.solver must be 'lm' or 'adam', got "
+                             f"{self.solver!r}.")
+        for name in ("iterations", "lm_iterations", "window"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"FingerSettleConfig.{name} must be a positive int, got "
+                                 f"{value!r}.")
+        if not self.lm_damping > 0:
+            raise ValueError(f"FingerSettleConfig.lm_damping must be > 0, got "
+                             f"{self.lm_damping!r}; pass 1e-3, say.")
 
 
 @dataclass
@@ -174,7 +191,7 @@ def settle_fingers(
         surfaces: one object surface (or SDF grid) for all grasps, or one per grasp, in the
             objects' canonical frames.
         object_poses: (B, 4, 4) object-to-world (default identity).
-        config: settings.
+        config: settings (the solver: Levenberg-Marquardt, :mod:`.hand_lm`, or Adam).
         support: signed distance to the support in the grasps' frame (points (B, P, 3) ->
             (B, P), negative inside), or None.
     Returns:
@@ -219,6 +236,12 @@ def settle_fingers(
         posed=posed, mask=near[:, cols].to(dtype), fingers=member[some],
         touching=touching[:, some].to(dtype),
         support=support if support is not None and cfg.support > 0 else None, config=cfg)
-    delta = _settle_adam(problem)
+    if cfg.solver == "lm":
+        from goalgrasp.refine.hand_lm import settle_levenberg_marquardt
+
+        delta = settle_levenberg_marquardt(problem, faces0[:, cols], cfg.lm_iterations,
+                                           cfg.lm_damping)
+    else:
+        delta = _settle_adam(problem)
     with torch.no_grad():
         return settle_pose(problem, delta)[0]

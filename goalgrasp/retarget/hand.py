@@ -43,7 +43,10 @@ def settle_hand(body: BodyModel, rotations: torch.Tensor, translation: torch.Ten
     Returns:
         (T, J, 3, 3) rotations, only the hand joints changed.
     """
-    cfg = config or FingerSettleConfig(touch=TOUCH, near=TOUCH + 0.01, lr=0.04, iterations=25)
+    # Adam, as tuned for this wider touch on SMPL-X (whose pose correctives the LM solver's
+    # Jacobian leaves out); the LM solver is not measured here.
+    cfg = config or FingerSettleConfig(solver="adam", touch=TOUCH, near=TOUCH + 0.01, lr=0.04,
+                                       iterations=25)
     g = int(grasp_frame)
     rot_g, trans_g = rotations[g:g + 1], translation[g:g + 1]
     verts = np.asarray(object_vertices, np.float64)

@@ -12,18 +12,23 @@ from goalgrasp.refine.hand_contact import FingerSettleConfig, settle_fingers
 pytestmark = pytest.mark.usefixtures("one_thread")
 
 
-def test_a_sunk_hand_comes_out_and_keeps_touching(anny_body):
-    body = anny_body
+def sunk_hand(body, sink: float = 0.004):
+    """The hanging right hand of the standing default body and a block under it whose top is
+    ``sink`` (m) above the lowest fingertip: (rotations, translation, shape, surface)."""
     shape = body.default_shape()
     rot, trans = standing_pose(body, shape, torch.zeros(1, 2), torch.zeros(1))
-    hand = body.regions.right_hand
     with torch.no_grad():
-        v = body(rot, trans, shape, vertex_ids=hand).vertices[0]
-    # A block under the hanging hand whose top is 4 mm above the lowest fingertip.
+        v = body(rot, trans, shape, vertex_ids=body.regions.right_hand).vertices[0]
     lowest = v[v[:, 2].argmin()].numpy().astype(np.float64)
     box = trimesh.creation.box(extents=(0.3, 0.3, 0.3))
-    box.apply_translation(lowest + np.array([0.0, 0.0, 0.004 - 0.15]))
-    surface = ObjectSurface(np.asarray(box.vertices), np.asarray(box.faces))
+    box.apply_translation(lowest + np.array([0.0, 0.0, sink - 0.15]))
+    return rot, trans, shape, ObjectSurface(np.asarray(box.vertices), np.asarray(box.faces))
+
+
+def test_a_sunk_hand_comes_out_and_keeps_touching(anny_body):
+    body = anny_body
+    rot, trans, shape, surface = sunk_hand(body)
+    hand = body.regions.right_hand
     depth = lambda r: float(torch.relu(-surface.signed_distance(  # noqa: E731
         body(r, trans, shape, vertex_ids=hand).vertices[0].double())).max())
     with torch.no_grad():
@@ -39,10 +44,13 @@ def test_a_sunk_hand_comes_out_and_keeps_touching(anny_body):
     others = torch.ones(body.num_joints, dtype=torch.bool)
     others[body.roles.ids("hand", "right")] = False
     assert torch.equal(settled[:, others], rot[:, others])  # only the hand moved
-    # On a flat face walking to the nearest triangles finds what searching does.
+    # On a flat face Adam's walks to the nearest triangles find what searching does.
+    walked = settle_fingers(body, rot, trans, shape, surface,
+                            config=FingerSettleConfig(solver="adam", iterations=40))
     searched = settle_fingers(body, rot, trans, shape, surface,
-                              config=FingerSettleConfig(iterations=40, search_every=1))
-    torch.testing.assert_close(settled, searched, atol=1e-5, rtol=0)
+                              config=FingerSettleConfig(solver="adam", iterations=40,
+                                                        search_every=1))
+    torch.testing.assert_close(walked, searched, atol=1e-5, rtol=0)
 
 
 def test_a_hand_away_from_the_object_is_left_alone(anny_body):
