@@ -164,7 +164,7 @@ class _Linearised:
         scale = (pb.factors["path"] * f_n[:, None]
                  / (2 * n_hand * e.norm(dim=-1).clamp_min(IRLS_EPS))).sqrt()
         res.append((scale[..., None] * e).flatten(1))
-        jac.append((scale[..., None, None] * jv[:, :n_hand]).flatten(1, 2))
+        jac.append((scale[..., None, None] * jv).flatten(1, 2))
         # Ground: |lowest sole height - target|, the Jacobian a softmin blend of the lowest.
         soles = verts[:, n_hand:pb.n_fixed, 2]
         low_z, low_i = soles.topk(min(SOLE_ROWS, soles.shape[1]), dim=1, largest=False)
@@ -178,8 +178,9 @@ class _Linearised:
         j_low = verts.new_zeros(n, n_act, 3)
         j_low[:, st.sole_cols] = torch.stack([lev[..., 1], -lev[..., 0],
                                               torch.zeros_like(lev[..., 0])], -1)
-        j_low = torch.cat([j_low.flatten(1), torch.ones_like(low)[:, None].expand(-1, 3)
-                           * torch.tensor([0.0, 0.0, 1.0], dtype=dtype, device=low.device)], 1)
+        up = verts.new_zeros(n, 3)
+        up[:, 2] = 1.0                                                       # d z / d root
+        j_low = torch.cat([j_low.flatten(1), up], 1)
         e_g = low - pb.target_sole.reshape(n)
         s_g = (pb.factors["ground"] * f_n / (2 * e_g.abs().clamp_min(IRLS_EPS))).sqrt()
         res.append((s_g * e_g)[:, None])
