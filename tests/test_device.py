@@ -68,6 +68,10 @@ CPU_ONLY = {
                                 "(_knn_dense) runs instead",
     "_checks.py::check_finite": "ObjectSurface checks its query points are finite on the CPU "
                                 "only (on a GPU the check would wait at every query)",
+    "refine/mnet_lm.py::_gather_rows": "the MNet LM prunes the support rows to those near the "
+                                       "support on the CPU only (a GPU keeps them all)",
+    "refine/mnet_lm.py::solve": "the MNet LM skips the hinge re-solve when no hinge is crossed "
+                                "on the CPU only (a GPU always re-solves)",
 }
 
 
@@ -212,10 +216,10 @@ def _stages(scene) -> dict:
     rot, trans = torch.as_tensor(m.rotations)[None], torch.as_tensor(m.translation)[None]
     lengths = torch.tensor([m.num_frames])
 
-    def mnet_refine(iterations):
+    def mnet_refine(iterations, solver="adam"):
+        cfg = MNetRefineConfig(solver=solver, iterations=iterations, lm_iterations=iterations)
         return refine_motions(body, rot, trans, lengths, g.shape, grasp.rotations,
-                              grasp.translation, MNetRefineConfig(iterations=iterations),
-                              support=sup)
+                              grasp.translation, cfg, support=sup)
 
     ref = mnet_refine(3)
     return {
@@ -228,9 +232,14 @@ def _stages(scene) -> dict:
             body, grasp.rotations, grasp.translation, g.shape, surface, g.object_poses,
             FingerSettleConfig(lm_iterations=iterations)),
         "mnet_refine": mnet_refine,
+        "mnet_refine_lm": lambda iterations: mnet_refine(iterations, "lm"),
         "foot_planting": lambda iterations: plant_feet(
             body, ref.rotations, ref.translation, g.shape, 30.0,
-            FootPlantConfig(iterations=iterations), lengths=ref.lengths, support=sup),
+            FootPlantConfig(solver="adam", iterations=iterations), lengths=ref.lengths,
+            support=sup),
+        "foot_planting_lm": lambda iterations: plant_feet(
+            body, ref.rotations, ref.translation, g.shape, 30.0,
+            FootPlantConfig(lm_iterations=iterations), lengths=ref.lengths, support=sup),
     }
 
 
@@ -252,7 +261,8 @@ def test_every_tensor_generation_makes_follows_its_inputs_device(scene):
 
 
 @pytest.mark.parametrize("stage", ["gnet_refine", "gnet_refine_lm", "finger_settling",
-                                   "finger_settling_lm", "mnet_refine", "foot_planting"])
+                                   "finger_settling_lm", "mnet_refine", "mnet_refine_lm",
+                                   "foot_planting", "foot_planting_lm"])
 def test_no_optimisation_loop_reads_values_back_per_iteration(scene, stage, monkeypatch):
     # The GPU's nearest-face search, here on the CPU (the CPU's own one de-duplicates).
     monkeypatch.setattr(ObjectSurface, "dense_search", True)

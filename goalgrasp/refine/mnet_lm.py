@@ -264,7 +264,8 @@ class _Linearised:
             p_dim = grad.shape[-1]
             predicted = q + (dq @ step.reshape(-1, p_dim, 1))[..., 0]        # (N, R)
             w = c * (predicted < 0).to(q.dtype)
-            if bool((w > 0).any()):  # one host read: most steps cross no hinge
+            # Most steps cross no hinge: on the CPU (no device to wait for) skip the re-solve.
+            if q.device.type != "cpu" or bool((w > 0).any()):
                 diag = diag + (dq.transpose(1, 2) @ (w[..., None] * dq)).reshape(diag.shape)
                 grad = grad + (dq.transpose(1, 2) @ (w * q)[..., None]).reshape(grad.shape)
                 step = damped(diag, grad)
@@ -276,7 +277,11 @@ class _Linearised:
 
 def _gather_rows(mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """The columns where ``mask`` (N, S) is true, per row, padded to the largest count:
-    (N, m) indices and (N, m) whether each is one (m >= 1)."""
+    (N, m) indices and (N, m) whether each is one (m >= 1). On a GPU every column is kept
+    (m = S): its count would be a host read at every step, and there the rows cost little."""
+    if mask.device.type != "cpu":
+        order = torch.arange(mask.shape[1], device=mask.device).expand_as(mask)
+        return order, mask
     count = int(mask.sum(1).max()) if mask.numel() else 0
     order = torch.argsort((~mask).to(torch.int8), dim=1, stable=True)[:, :max(count, 1)]
     return order, mask.gather(1, order)
