@@ -42,7 +42,7 @@ from dataclasses import dataclass
 
 import torch
 
-from goalgrasp._checks import check_shape
+from goalgrasp._checks import check_shape, check_solver_settings
 from goalgrasp.body import BodyModel
 from goalgrasp.features import head_direction, interaction_attention
 from goalgrasp.objects import ObjectSurface, PosedSurfaces, SDFGrid
@@ -100,14 +100,7 @@ class GNetRefineConfig:
     """Weight of the summed depth of body vertices inside the support, per meter (0: off)."""
 
     def __post_init__(self) -> None:
-        if self.solver not in ("adam", "lm"):
-            raise ValueError(f"solver must be 'adam' or 'lm', got {self.solver!r}.")
-        for name in ("iterations", "lm_iterations", "window"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name} must be a positive int, got {value!r}.")
-        if not self.lm_damping > 0:
-            raise ValueError(f"lm_damping must be > 0, got {self.lm_damping!r}; pass 1e-2, say.")
+        check_solver_settings(self, ("adam", "lm"), "1e-2")
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)

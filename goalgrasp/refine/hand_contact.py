@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import torch
 
+from goalgrasp._checks import check_solver_settings
 from goalgrasp.body import BodyModel
 from goalgrasp.body.limits import JointLimits, joint_limits
 from goalgrasp.objects import ObjectSurface, PosedSurfaces, SDFGrid
@@ -59,17 +60,7 @@ class FingerSettleConfig:
     support: float = 1e5         #: per m^2 of depth into the support past its margin
 
     def __post_init__(self) -> None:
-        if self.solver not in ("lm", "adam"):
-            raise ValueError(f"FingerSettleConfig.solver must be 'lm' or 'adam', got "
-                             f"{self.solver!r}.")
-        for name in ("iterations", "lm_iterations", "window"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"FingerSettleConfig.{name} must be a positive int, got "
-                                 f"{value!r}.")
-        if not self.lm_damping > 0:
-            raise ValueError(f"FingerSettleConfig.lm_damping must be > 0, got "
-                             f"{self.lm_damping!r}; pass 1e-3, say.")
+        check_solver_settings(self, ("lm", "adam"), "1e-3", owner="FingerSettleConfig")
 
 
 @dataclass

@@ -44,7 +44,7 @@ from dataclasses import dataclass
 
 import torch
 
-from goalgrasp._checks import check_shape
+from goalgrasp._checks import check_shape, check_solver_settings
 from goalgrasp.body import BodyModel
 from goalgrasp.features import repeat_rest
 from goalgrasp.refine.convergence import Convergence
@@ -121,14 +121,7 @@ class MNetRefineConfig:
     up to 12 m/s, on 2 of 16 test motions)."""
 
     def __post_init__(self) -> None:
-        if self.solver not in ("adam", "lm"):
-            raise ValueError(f"solver must be 'lm' or 'adam', got {self.solver!r}.")
-        for name in ("iterations", "lm_iterations", "window"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name} must be a positive int, got {value!r}.")
-        if not self.lm_damping > 0:
-            raise ValueError(f"lm_damping must be > 0, got {self.lm_damping!r}; pass 1e-3, say.")
+        check_solver_settings(self, ("lm", "adam"), "1e-3")
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
