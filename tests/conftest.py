@@ -205,3 +205,23 @@ def smplx_reference(arrays, betas, full_pose, transl, v_template=None):
     g = fk_4x4(rot, joints, np.broadcast_to(joints[0], (len(rot), 3)))
     verts = dense_lbs(g, joints, arrays["weights"], v_posed) + transl[:, None]
     return verts, g[..., :3, 3] + transl[:, None]
+
+
+def arm_lift_motion(body, frames: int = 30):
+    """The default body standing and lifting its right arm over ``frames`` frames, the elbow
+    bending and straightening again (a curved hand path), and a goal grasp with the arm
+    turned 0.15 rad further: ``(shape (1, S), rotations (T, J, 3, 3), translation (T, 3),
+    goal rotations (1, J, 3, 3), goal translation (1, 3))``, writable copies."""
+    shape = body.default_shape()
+    rot, trans = standing_pose(body, shape)
+    arm, elbow = body.joint_index("upperarm01.R"), body.joint_index("lowerarm01.R")
+    u = torch.linspace(0, 1, frames)
+    lift = roma.rotvec_to_rotmat(torch.tensor([-1.2, 0.0, 0.0]) * u[:, None])
+    bend = roma.rotvec_to_rotmat(torch.tensor([0.0, 0.0, 1.2]) * torch.sin(math.pi * u)[:, None])
+    motion_r = rot.repeat(frames, 1, 1, 1)
+    motion_r[:, arm] = lift @ motion_r[:, arm]
+    motion_r[:, elbow] = bend @ motion_r[:, elbow]
+    motion_t = trans.repeat(frames, 1)
+    goal_r, goal_t = motion_r[-1:].clone(), motion_t[-1:].clone()
+    goal_r[0, arm] = roma.rotvec_to_rotmat(torch.tensor([0.0, 0.15, 0.0])) @ goal_r[0, arm]
+    return shape, motion_r, motion_t, goal_r, goal_t

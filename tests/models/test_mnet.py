@@ -39,7 +39,7 @@ from goalgrasp.refine.mnet_refine import MNetRefineConfig, refine_motions
 from goalgrasp.rollout import MotionModel, RolloutConfig, rollout
 from goalgrasp.train import save_checkpoint
 from goalgrasp.train.mnet import MNetLossConfig, MNetTask, build_mnet, main, output_statistics
-from tests.conftest import assert_close
+from tests.conftest import arm_lift_motion, assert_close
 
 FEATS = MNetFeatureConfig(bps_points=64)
 TINY = MNetConfig(width=32, blocks=1, frame_width=16, dropout=0.0)
@@ -264,19 +264,9 @@ def test_rollout_stops_on_reaching_and_at_the_cap(anny_body):
 # --- refinement -------------------------------------------------------------------------------
 def test_refinement_ends_at_the_goal_on_a_straight_hand_path(anny_body):
     body = anny_body
-    shape = body.default_shape()
-    rot, trans = standing_pose(body, shape)
-    arm, elbow = body.joint_index("upperarm01.R"), body.joint_index("lowerarm01.R")
     frames = 30
-    u = torch.linspace(0, 1, frames)
-    lift = roma.rotvec_to_rotmat(torch.tensor([-1.2, 0.0, 0.0]) * u[:, None])
-    bend = roma.rotvec_to_rotmat(torch.tensor([0.0, 0.0, 1.2]) * torch.sin(math.pi * u)[:, None])
-    motion_r = rot.repeat(frames, 1, 1, 1)
-    motion_r[:, arm] = lift @ motion_r[:, arm]
-    motion_r[:, elbow] = bend @ motion_r[:, elbow]  # a curved hand path, back at the end
-    motion_t = trans.repeat(frames, 1)
-    goal_r, goal_t = motion_r[-1:].clone(), motion_t[-1:].clone()
-    goal_r[0, arm] = roma.rotvec_to_rotmat(torch.tensor([0.0, 0.15, 0.0])) @ goal_r[0, arm]
+    # A curved hand path, back at the end; the goal's arm turned further.
+    shape, motion_r, motion_t, goal_r, goal_t = arm_lift_motion(body, frames)
     cfg = MNetRefineConfig(radius=0.3, iterations=80)
     res = refine_motions(body, motion_r[None], motion_t[None], torch.tensor([frames]), shape,
                          goal_r, goal_t, cfg)

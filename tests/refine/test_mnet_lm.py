@@ -1,6 +1,5 @@
 """The MNet refinement's Levenberg-Marquardt solver: its pieces are exact and it beats Adam."""
 
-import math
 
 import pytest
 import roma
@@ -8,10 +7,10 @@ import torch
 
 import goalgrasp.refine.mnet_lm as mnet_lm
 import goalgrasp.refine.mnet_refine as mnet_refine
-from goalgrasp.body import standing_pose
 from goalgrasp.refine.mnet_problem import mnet_loss, mnet_terms
 from goalgrasp.refine.mnet_refine import MNetRefineConfig, _refine_adam, refine_motions
 from goalgrasp.rotations import rot6d_to_rotmat, rotmat_to_6d
+from tests.conftest import arm_lift_motion
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 
@@ -23,27 +22,15 @@ def _shelf(points: torch.Tensor) -> torch.Tensor:
 
 
 def _motion(body):
-    """30 frames of a standing body lifting its right arm on a curved path (tests/models/
-    test_mnet.py's scene) and swinging its left arm, and a goal grasp with the right arm
-    turned further."""
-    shape = body.default_shape()
-    rot, trans = standing_pose(body, shape)
-    arm, elbow = body.joint_index("upperarm01.R"), body.joint_index("lowerarm01.R")
-    frames = 30
-    u = torch.linspace(0, 1, frames)
-    lift = roma.rotvec_to_rotmat(torch.tensor([-1.2, 0.0, 0.0]) * u[:, None])
-    bend = roma.rotvec_to_rotmat(torch.tensor([0.0, 0.0, 1.2]) * torch.sin(math.pi * u)[:, None])
-    motion_r = rot.repeat(frames, 1, 1, 1)
-    motion_r[:, arm] = lift @ motion_r[:, arm]
-    motion_r[:, elbow] = bend @ motion_r[:, elbow]
+    """tests/conftest.py's arm-lift motion with the left arm swinging too (so that the passive
+    joints move), and the goal 5 cm further forward."""
+    shape, motion_r, motion_t, goal_r, goal_t = arm_lift_motion(body)
+    u = torch.linspace(0, 1, len(motion_r))
     left = body.joint_index("upperarm01.L")
     swing = roma.rotvec_to_rotmat(torch.tensor([0.6, 0.0, 0.0]) * torch.sin(3 * u)[:, None])
     motion_r[:, left] = swing @ motion_r[:, left]
-    motion_t = trans.repeat(frames, 1)
-    goal_r, goal_t = motion_r[-1:].clone(), motion_t[-1:].clone()
-    goal_r[0, arm] = roma.rotvec_to_rotmat(torch.tensor([0.0, 0.15, 0.0])) @ goal_r[0, arm]
     goal_t = goal_t + torch.tensor([[0.05, 0.0, 0.0]])
-    return motion_r[None], motion_t[None], torch.tensor([frames]), shape, goal_r, goal_t
+    return motion_r[None], motion_t[None], torch.tensor([len(motion_r)]), shape, goal_r, goal_t
 
 
 def _problem(body, monkeypatch, support=None):
